@@ -14,19 +14,18 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from allibot.backends.base import BackendFault
 from allibot.config.compose import CONF_DIR
 from allibot.config.preflight import preflight
 from allibot.config.schema import register_configs
-from allibot.config.validate import ConfigError, validate, warnings_for
+from allibot.config.validate import validate, warnings_for
+from allibot.errors import EXIT_INTERRUPTED, EXIT_USAGE, BackendFault, ConfigError, TrackingError
 
-EXIT_CONFIG = 2
 register_configs()  # also where a launcher unpickles the task in another process (Ray)
 
 
 def fail(message: str) -> None:
     print(f"allibot: error: {message}", file=sys.stderr)
-    sys.exit(EXIT_CONFIG)
+    sys.exit(EXIT_USAGE)
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
@@ -40,7 +39,7 @@ def run(cfg: DictConfig) -> float | None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         return dispatch(cfg, run_dir)
-    except BackendFault as exc:  # the robot, its link or its camera cannot be used: nothing ran
+    except (BackendFault, TrackingError) as exc:  # the robot, its camera or the store cannot be used
         fail(str(exc))
     return None
 
@@ -53,7 +52,7 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
             return run_evaluate(cfg, run_dir)["mean_speed_cm_s"]
         except KeyboardInterrupt:
             print("allibot: interrupted: the robot was stopped; no result written", file=sys.stderr)
-            sys.exit(130)
+            sys.exit(EXIT_INTERRUPTED)
     from allibot.optim.run import run_optimize
 
     hydra_cfg = HydraConfig.get()

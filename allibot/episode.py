@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from allibot.backends.base import Backend, BackendFault, ControlCommand, Observation
+from allibot.backends.base import Backend, ControlCommand, Observation
 from allibot.control.guidance import PDSteering, error_angle
+from allibot.errors import BackendFault
 from allibot.gait.base import Gait
 
 

@@ -27,8 +27,17 @@ class Progress:
 
     def log(self, text: str) -> None:
         """A line that stays."""
+        self._close_line()
+        self.stream.write(f"[{self.elapsed:7.1f}s] {text}\n")
+        self.stream.flush()
+
+    def error(self, text: str) -> None:
+        """The one line that says why a run stopped, spelled as every allibot error is."""
+        self._close_line()
+        self.stream.write(f"allibot: error: {text}\n")
+        self.stream.flush()
+
+    def _close_line(self) -> None:
         if self._open_line:
             self.stream.write("\r\033[K")
             self._open_line = False
-        self.stream.write(f"[{self.elapsed:7.1f}s] {text}\n")
-        self.stream.flush()

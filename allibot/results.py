@@ -11,6 +11,7 @@ from typing import Any
 from omegaconf import DictConfig
 
 RESULT_FILE = "result.json"
+LOG_FILE = "allibot.log"  # the run's log: tracebacks and library chatter, beside the record
 
 
 def write_json_atomic(path: Path, payload: Any) -> None:

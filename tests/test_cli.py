@@ -3,22 +3,10 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-HEADER_KEYS = ("mode", "backend", "terrain", "slope_deg", "gait", "seed")  # DESIGN.md: every result.json
-
-
-def allibot(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run(
-        [sys.executable, "-m", "allibot", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=300
-    )
+from tests.allibot_cli import HEADER_KEYS, allibot, assert_refused_in_one_line
 
 
 def test_help_lists_the_config_groups(tmp_path):
@@ -78,17 +66,6 @@ def test_evaluate_writes_the_result_contract(tmp_path):
 )
 def test_bad_input_is_one_line_naming_the_key(tmp_path, override, key):
     assert_refused_in_one_line(tmp_path, override, key)
-
-
-def assert_refused_in_one_line(tmp_path, override: str, key: str) -> None:
-    """Exit 2, one stderr line that starts with the key, no traceback, no run directory."""
-    out = allibot(*override.split(), cwd=tmp_path)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1, out.stderr
-    assert lines[0].startswith(f"allibot: error: {key}")
-    assert "Traceback" not in out.stderr
-    assert not (tmp_path / "outputs").exists()  # nothing started
 
 
 def test_a_users_own_config_folder_adds_options(tmp_path):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_cli import ROOT, allibot
+from tests.allibot_cli import ROOT, allibot
 
 GOAL = 0.4
 

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from tests.test_cli import allibot
+from tests.allibot_cli import allibot
 
 pytestmark = pytest.mark.slow
 

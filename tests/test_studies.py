@@ -16,8 +16,7 @@ import pytest
 from allibot.config.schema import seed_points_for
 from allibot.report import load_from_mlflow
 from allibot.report import main as report_main
-from tests.test_cli import allibot
-from tests.test_optimize import runs
+from tests.allibot_cli import allibot, mlflow_runs
 
 SMALL = ["optimizer.max_evaluations=2", "optimizer.seed_points=2", "optimizer.repeats=1", "task.timeout_s=60"]
 
@@ -62,7 +61,7 @@ def test_parallel_slope_study_keeps_every_run_and_the_report_shows_speed_falling
         cwd=tmp_path,
     )
     assert out.returncode == 0, out.stderr
-    parents, children = runs(tmp_path)
+    parents, children = mlflow_runs(tmp_path)
     assert len(parents) == 2 and len({p.data.tags["sweep"] for p in parents}) == 1
     assert len(children) == 2 * 4  # baseline + 3 trials each, none lost to "database is locked"
     assert all(c.info.status == "FINISHED" for c in children)
@@ -133,5 +132,5 @@ def test_a_two_job_sweep_runs_on_a_local_ray_instance(tmp_path, ray_cluster, mon
     results = sorted((tmp_path / "outputs" / "multirun").rglob("result.json"))
     assert len(results) == 2
     assert {json.loads(p.read_text())["slope_deg"] for p in results} == {-5.0, 5.0}
-    parents, _ = runs(tmp_path)
+    parents, _ = mlflow_runs(tmp_path)
     assert len(parents) == 2

@@ -26,10 +26,6 @@ def gravity_vector(slope_deg: float, g: float = 9.81) -> np.ndarray:
     return np.array([-g * math.sin(a), 0.0, -g * math.cos(a)])
 
 
-class BackendFault(RuntimeError):
-    """The backend cannot run the robot (a link, a camera): the run fails with this reason."""
-
-
 @dataclass(frozen=True)
 class Observation:
     """What the overhead camera (or the simulator standing in for it) reports.

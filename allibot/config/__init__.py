@@ -1,6 +1,7 @@
 """Configuration: schemas (ConfigStore), composition and validation."""
 
 from allibot.config.compose import CONF_DIR, compose_config
-from allibot.config.validate import ConfigError, validate
+from allibot.config.validate import validate
+from allibot.errors import ConfigError
 
 __all__ = ["CONF_DIR", "ConfigError", "compose_config", "validate"]

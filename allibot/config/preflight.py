@@ -10,7 +10,8 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from allibot.config.compose import compose_config
 from allibot.config.errors import one_line
-from allibot.config.validate import ConfigError, validate
+from allibot.config.validate import validate
+from allibot.errors import ConfigError
 
 VALUE_FLAGS = (
     "--config-path",

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
+from allibot.errors import ConfigError
+
 MODES = ("optimize", "evaluate")
 MAX_SLOPE_DEG = 15.0
 ACQUISITIONS = ("ei_plus", "ei", "nei", "ucb", "pi")
 STRATEGIES = ("bo", "sobol", "random")
-
-
-class ConfigError(ValueError):
-    """A bad configuration value; ``str()`` is the one line shown to the user."""
+# What MLflow can store runs in: its file and database stores, and a tracking server.
+TRACKING_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql", "file", "http", "https", "databricks")
 
 
 def _require(condition: bool, message: str) -> None:
@@ -42,6 +42,7 @@ def validate(cfg: DictConfig) -> None:
     _validate_gait(cfg)
     _validate_optimizer(cfg.optimizer)
     _validate_resume(cfg)
+    _validate_tracking(cfg.tracking)
     _validate_task(cfg.task)
     _validate_robot(cfg.robot)
 
@@ -153,6 +154,15 @@ def _validate_resume(cfg: DictConfig) -> None:
     _require(
         RunRecord.exists(Path(cfg.resume)),
         f"resume: '{cfg.resume}' holds no optimization run (no result.json with mode optimize)",
+    )
+
+
+def _validate_tracking(tracking: DictConfig) -> None:
+    uri = str(tracking.uri)
+    scheme = uri.split("://", 1)[0].split("+", 1)[0] if "://" in uri else "file"
+    _require(
+        scheme in TRACKING_SCHEMES,
+        f"tracking.uri: '{uri}' has the scheme '{scheme}'; allowed: {', '.join(TRACKING_SCHEMES)} (or a folder)",
     )
 
 

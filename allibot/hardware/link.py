@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import serial
 
-from allibot.backends.base import BackendFault
+from allibot.errors import BackendFault
 from allibot.hardware.protocol import Decoder, Message, Type
 
 

@@ -83,8 +83,16 @@ class AxLoop:
         else:
             self.client.complete_trial(trial_index=index, raw_data={OBJECTIVE: self.observation(point)})
 
-    def abandon(self, index: int) -> None:
-        self.client.mark_trial_abandoned(trial_index=index)
+    def abandon(self, index: int, reason: str) -> None:
+        """An interrupted trial was never measured: its point is dropped, neither data nor pending.
+
+        Ax treats an ``ABANDONED`` trial's point as pending for ever, and the analytic
+        acquisitions (log-EI behind ``ei_plus`` and ``ei``, UCB, PI) accept no pending
+        points, so resuming after an interrupted GP trial crashed. ``FAILED`` is what
+        Ax has for "ran, gave no data, may be suggested again" (docs/optimizer.md,
+        "Interrupted trials"). The record keeps the trial as ``abandoned``.
+        """
+        self.client.mark_trial_failed(trial_index=index, failed_reason=f"abandoned: {reason}")
 
     def replay(self, record: RunRecord) -> None:
         """Rebuild the experiment from the record: same trials, same order, same indices."""
@@ -98,7 +106,7 @@ class AxLoop:
             elif trial["status"] == FAILED:
                 self.client.mark_trial_failed(trial_index=index, failed_reason=trial["reason"] or "failed")
             elif trial["status"] == ABANDONED:
-                self.client.mark_trial_abandoned(trial_index=index)
+                self.abandon(index, trial["reason"] or "interrupted")
             trial["index"] = index
 
     def _tell_summary(self, index: int, summary: dict) -> None:

@@ -10,6 +10,8 @@ from the record; Ctrl-C abandons the running trial, saves, and says how to resum
 from __future__ import annotations
 
 import subprocess
+import traceback
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -17,19 +19,19 @@ from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import CONF_DIR
 from allibot.config.validate import validate
+from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED
 from allibot.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.interrupts import DeferredInterrupts
 from allibot.optim.record import ABANDONED, COMPLETED, RunRecord
 from allibot.progress import Progress
-from allibot.results import result_header
+from allibot.results import LOG_FILE, result_header
 from allibot.tracking.mlflow_tracker import MlflowTracker
 from allibot.tracking.plots import convergence_plot, trajectory_plot
 from allibot.tracking.store import resolve_uri
 
 CONFIG_FILE = "config.yaml"
 TRAJECTORY_DIR = "trajectories"
-EXIT_INTERRUPTED = 130
 
 
 def git_commit() -> str:
@@ -57,6 +59,9 @@ class Optimization:
             run_dir = Path(cfg.resume).resolve()
             cfg = OmegaConf.load(run_dir / CONFIG_FILE)
             validate(cfg)
+        # The store first: a tracking.uri that cannot be used stops here, before any file is written.
+        self.tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
+        if self.resumed:
             self.record = RunRecord.load(run_dir)
         else:
             run_dir.mkdir(parents=True, exist_ok=True)
@@ -70,9 +75,9 @@ class Optimization:
         self.budget = int(cfg.optimizer.max_evaluations)
         self.repeats = int(cfg.optimizer.repeats)
         self.experiment = Experiment(cfg)
-        self.tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
         self.ax = AxLoop(cfg)
         self._current: tuple[int, dict, str | None] | None = None
+        self._doing = "starting"  # what the loop is doing, for the one-line error
         self.interrupts = DeferredInterrupts()
 
     # ----------------------------------------------------------------------------------
@@ -84,11 +89,19 @@ class Optimization:
                     self.interrupts.checkpoint()
                     self._trial()
                 self.record.data["status"] = COMPLETED
+                self._doing = "writing the summary"
                 self._finish()
                 return self.record.data
             except KeyboardInterrupt:
-                self._interrupted()
+                self._stop("interrupted", "interrupted (Ctrl-C)", parent_status="KILLED")
+                self.progress.log(
+                    f"interrupted: {self.record.used_budget()}/{self.budget} evaluations kept; "
+                    f"resume with: python -m allibot resume={self.run_dir}"
+                )
                 raise SystemExit(EXIT_INTERRUPTED) from None
+            except Exception as exc:  # anything unexpected: keep the record, say so in one line
+                self._failed(exc)
+                raise SystemExit(EXIT_FAILED) from None
             finally:
                 self.experiment.close()
 
@@ -167,12 +180,14 @@ class Optimization:
         self.progress.log(f"baseline {fmt(params)}: {speed(point.mean_speed_cm_s)}")
 
     def _trial(self) -> None:
+        self._doing = f"choosing trial {self.record.used_budget() + 1}"
         index, tuned, node = self.ax.next_trial()
         params = self.experiment.params_with(tuned)
         n = self.record.used_budget() + 1
         run_id = self.tracker.start_child(f"trial-{n:03d}", params, {"trial": str(index), "generator": node})
         trial = self.record.begin_trial(index, tuned, node, run_id)
         self._current = (index, trial, run_id)
+        self._doing = f"trial {n} [{node}]"
         self.progress.update(f"trial {n}/{self.budget} [{node}] {fmt(tuned)} ...")
         with self.interrupts.interruptible():
             point = self.experiment.evaluate_point(
@@ -243,22 +258,46 @@ class Optimization:
             + f"; wrote {self.record.path}; MLflow run {data['mlflow_run_id']}"
         )
 
-    def _interrupted(self) -> None:
+    def _stop(self, status: str, reason: str, parent_status: str) -> None:
+        """Keep everything completed: abandon the running trial, save the record, close MLflow.
+
+        The record is saved first; each later step is attempted even if an earlier one
+        fails (the tracking server may be the thing that failed), and failures go to the log.
+        """
         if self._current is not None:
             index, trial, run_id = self._current
             if index >= 0:
-                self.ax.abandon(index)
-                trial["status"], trial["reason"] = ABANDONED, "interrupted (Ctrl-C)"
-            if run_id:
-                self.tracker.kill_child(run_id, "interrupted (Ctrl-C)")
-        self.record.data["status"] = "interrupted"
+                trial["status"], trial["reason"] = ABANDONED, reason
+        self.record.data["status"] = status
         self.record.save()
-        self.ax.save(self.run_dir)
-        self.tracker.interrupt_parent()
-        self.progress.log(
-            f"interrupted: {self.record.used_budget()}/{self.budget} evaluations kept; "
+        steps: list[Callable[[], object]] = []
+        if self._current is not None:
+            index, _, run_id = self._current
+            if index >= 0:
+                steps.append(lambda: self.ax.abandon(index, reason))
+            if run_id:
+                steps.append(lambda: self.tracker.kill_child(run_id, reason))
+        steps += [lambda: self.ax.save(self.run_dir), lambda: self.tracker.stop_parent(parent_status)]
+        for step in steps:
+            try:
+                step()
+            except Exception:
+                self._log_traceback()
+
+    def _failed(self, exc: Exception) -> None:
+        self._log_traceback()
+        first = (str(exc).strip().splitlines() or [""])[0][:300]
+        what = f"{self._doing}: {type(exc).__name__}" + (f": {first}" if first else "")
+        self._stop("failed", f"optimizer error: {what}", parent_status="FAILED")
+        self.progress.error(
+            f"{what} (traceback in {self.run_dir / LOG_FILE}); "
+            f"{self.record.used_budget()}/{self.budget} evaluations kept; "
             f"resume with: python -m allibot resume={self.run_dir}"
         )
+
+    def _log_traceback(self) -> None:
+        with open(self.run_dir / LOG_FILE, "a") as log:
+            log.write(traceback.format_exc())
 
 
 def run_optimize(

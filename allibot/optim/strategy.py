@@ -9,6 +9,7 @@ from ax.generation_strategy.generator_spec import GeneratorSpec
 from ax.generation_strategy.transition_criterion import MinTrials
 from ax.generators.torch.botorch_modular.kernels import ScaleMaternKernel
 from ax.generators.torch.botorch_modular.surrogate import ModelConfig, SurrogateSpec
+from ax.storage.botorch_modular_registry import register_acquisition_function
 from botorch.acquisition import (
     LogExpectedImprovement,
     ProbabilityOfImprovement,
@@ -26,10 +27,18 @@ ACQUISITIONS = {
     "ucb": UpperConfidenceBound,
     "pi": ProbabilityOfImprovement,
 }
+# Ax's JSON store knows only some BoTorch classes: without these, saving the experiment
+# after the first UCB or PI trial failed (ax_experiment.json is written after every trial).
+for _acqf in ACQUISITIONS.values():
+    register_acquisition_function(_acqf)
 
 
 def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
-    """Sobol draws until ``n_seed`` trials exist besides the baseline (which is attached first)."""
+    """Sobol draws until ``n_seed`` trials with data exist besides the baseline (attached first).
+
+    Failed trials do not count: an interrupted seed point (told to Ax as failed, see
+    ``AxLoop.abandon``) or one whose every run failed is replaced by another Sobol point.
+    """
     transitions = []
     if then is not None:
         transitions.append(
@@ -37,7 +46,7 @@ def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
                 threshold=n_seed + 1,
                 transition_to=then,
                 use_all_trials_in_exp=True,
-                not_in_statuses=[TrialStatus.ABANDONED],
+                not_in_statuses=[TrialStatus.ABANDONED, TrialStatus.FAILED],
             )
         )
     return GenerationNode(

@@ -17,7 +17,8 @@ from mlflow.entities import Metric, Param, RunTag
 from mlflow.tracking import MlflowClient
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID
 
-from allibot.tracking.store import ensure_experiment, with_retry
+from allibot.errors import TrackingError
+from allibot.tracking.store import check_server, ensure_experiment, with_retry
 
 
 def _now_ms() -> int:
@@ -26,9 +27,14 @@ def _now_ms() -> int:
 
 class MlflowTracker:
     def __init__(self, uri: str, experiment: str) -> None:
+        check_server(uri)
         self.uri = uri
-        self.client = MlflowClient(tracking_uri=uri)
-        self.experiment_id = ensure_experiment(self.client, experiment, uri)
+        try:
+            self.client = MlflowClient(tracking_uri=uri)
+            self.experiment_id = ensure_experiment(self.client, experiment, uri)
+        except Exception as exc:  # MLflow raises many kinds; the user needs the first line
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:300]
+            raise TrackingError(f"tracking.uri: cannot open the store '{uri}': {first}") from None
         self.parent_id: str | None = None
 
     # Parent ---------------------------------------------------------------------------
@@ -61,9 +67,10 @@ class MlflowTracker:
                 with_retry(lambda p=path: self.client.log_artifact(self.parent_id, str(p)))
         with_retry(lambda: self.client.set_terminated(self.parent_id, status=status))
 
-    def interrupt_parent(self) -> None:
+    def stop_parent(self, status: str) -> None:
+        """Close the parent run early: ``KILLED`` (interrupted) or ``FAILED`` (an error)."""
         if self.parent_id is not None:
-            with_retry(lambda: self.client.set_terminated(self.parent_id, status="KILLED"))
+            with_retry(lambda: self.client.set_terminated(self.parent_id, status=status))
 
     # Children -------------------------------------------------------------------------
     def start_child(self, name: str, params: dict[str, float], tags: dict[str, str]) -> str:

@@ -8,9 +8,13 @@ from __future__ import annotations
 
 import random
 import time
+import urllib.error
+import urllib.request
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
+
+from allibot.errors import TrackingError
 
 T = TypeVar("T")
 STORE_DIR = Path("outputs")
@@ -42,6 +46,27 @@ def with_retry(call: Callable[[], T]) -> T:
                 raise
             time.sleep(0.1 * 2**attempt * (1 + random.random()))
     raise AssertionError("unreachable")
+
+
+PROBE_TIMEOUT_S = 5.0
+
+
+def check_server(uri: str) -> None:
+    """One line naming ``tracking.uri`` when no tracking server answers there.
+
+    MLflow retries an absent server for minutes before its traceback; a quick probe of
+    the server's ``/health`` says it at once. (The scheme is checked with the config.)
+    """
+    if not uri.startswith(("http://", "https://")):
+        return
+    try:
+        with urllib.request.urlopen(f"{uri.rstrip('/')}/health", timeout=PROBE_TIMEOUT_S):
+            pass
+    except urllib.error.HTTPError:
+        pass  # the server answered (an auth proxy may refuse /health): MLflow says the rest
+    except (urllib.error.URLError, OSError) as exc:
+        reason = getattr(exc, "reason", exc)
+        raise TrackingError(f"tracking.uri: no MLflow server answers at '{uri}' ({reason})") from None
 
 
 def ensure_experiment(client, name: str, uri: str) -> str:

@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from allibot.backends.base import BackendFault
+from allibot.errors import BackendFault
 
 
 class CalibrationError(BackendFault, ValueError):

@@ -13,7 +13,7 @@ import time
 import cv2
 import numpy as np
 
-from allibot.backends.base import BackendFault
+from allibot.errors import BackendFault
 
 
 class CameraError(BackendFault):

@@ -1,0 +1,100 @@
+"""Shared helpers for tests that run allibot as a user does: as a process, then read its record and MLflow."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from mlflow.tracking import MlflowClient
+
+ROOT = Path(__file__).resolve().parents[1]
+CRASH_RUNNER = Path(__file__).with_name("crash_runner.py")
+HEADER_KEYS = ("mode", "backend", "terrain", "slope_deg", "gait", "seed")  # docs/results.md: every result.json
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def allibot(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "allibot", *args],
+        cwd=cwd,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def start(cwd: Path, *args: str) -> subprocess.Popen:
+    """``python -m allibot`` in the background."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "allibot", *args],
+        cwd=cwd,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def crash(target: str, call: int, action: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """``python -m allibot`` with ``action`` (kill | sigint | raise) at the ``call``-th call of ``target``."""
+    return subprocess.run(
+        [sys.executable, str(CRASH_RUNNER), target, str(call), action, "--", *args],
+        cwd=cwd,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def assert_refused_in_one_line(tmp_path, override: str, key: str) -> None:
+    """Exit 2, one stderr line that starts with the key, no traceback, no run directory."""
+    out = allibot(*override.split(), cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert lines[0].startswith(f"allibot: error: {key}")
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "outputs").exists()  # nothing started
+
+
+def read_record(run_dir: Path) -> dict:
+    return json.loads((run_dir / "result.json").read_text())
+
+
+def wait_for_record(run_dir: Path, proc: subprocess.Popen, condition, timeout: float = 600.0) -> dict:
+    """Poll ``result.json`` until ``condition(record)`` holds; the process must still be alive.
+
+    Generous timeout: a busy machine makes this slower, not red."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            data = read_record(run_dir)
+            if condition(data):
+                return data
+        except (OSError, ValueError):
+            pass
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.01)
+    raise TimeoutError(f"{run_dir}: the record never met the condition")
+
+
+def mlflow_runs(store_root: Path, parent_id: str | None = None):
+    """Parent and child runs in ``<store_root>/outputs/mlflow.db``; with ``parent_id``, only that optimization."""
+    client = MlflowClient(tracking_uri=f"sqlite:///{store_root / 'outputs' / 'mlflow.db'}")
+    experiment = client.get_experiment_by_name("allibot")
+    found = client.search_runs([experiment.experiment_id], max_results=1000)
+    parents = [r for r in found if "mlflow.parentRunId" not in r.data.tags]
+    children = [r for r in found if "mlflow.parentRunId" in r.data.tags]
+    if parent_id is not None:
+        parents = [r for r in parents if r.info.run_id == parent_id]
+        children = [r for r in children if r.data.tags["mlflow.parentRunId"] == parent_id]
+    return parents, children
