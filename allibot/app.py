@@ -39,7 +39,7 @@ def run(cfg: DictConfig) -> float | None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         return dispatch(cfg, run_dir)
-    except (BackendFault, TrackingError) as exc:  # the robot, its camera or the store cannot be used
+    except (BackendFault, TrackingError, ConfigError) as exc:  # the robot, its camera, the store, a value
         fail(str(exc))
     return None
 

@@ -14,7 +14,7 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from allibot.backends.base import Backend
+from allibot.backends import Backend, backend_from_config
 from allibot.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
 from allibot.robot.geometry import build_geometry
@@ -77,10 +77,7 @@ class Experiment:
         self.baseline_params: dict[str, float] = {
             k: float(v) for k, v in OmegaConf.to_container(cfg.gait.params, resolve=True).items()
         }
-        make_backend = instantiate(cfg.backend, _partial_=True)
-        self.backend: Backend = make_backend(
-            geometry=self.geometry, terrain=cfg.terrain, slope_deg=float(cfg.slope)
-        )
+        self.backend: Backend = backend_from_config(cfg, self.geometry)
 
     def params_with(self, tuned: Mapping[str, float]) -> dict[str, float]:
         """The baseline parameters with the tuned names replaced."""

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-from hydra.utils import instantiate
+from omegaconf import DictConfig
 
+from allibot.backends import Backend, backend_from_config
 from allibot.config import compose_config
 from allibot.robot import build_geometry
 
 SIM_BACKENDS = ["mujoco", "pybullet"]
 
 
-def make_backend(name: str, *overrides: str):
+def make_backend(name: str, *overrides: str) -> tuple[Backend, DictConfig]:
     cfg = compose_config([f"backend={name}", *overrides])
-    geometry = build_geometry(cfg.robot)
-    return instantiate(cfg.backend, _partial_=True)(
-        geometry=geometry, terrain=cfg.terrain, slope_deg=float(cfg.slope)
-    ), cfg
+    return backend_from_config(cfg, build_geometry(cfg.robot)), cfg

@@ -15,10 +15,23 @@ DT = 0.02
 
 
 @pytest.fixture(params=SIM_BACKENDS)
-def backend(request):
-    b, _ = make_backend(request.param)
-    yield b
-    b.close()
+def built(request):
+    """A backend and the config it was built from."""
+    backend, cfg = make_backend(request.param)
+    yield backend, cfg
+    backend.close()
+
+
+@pytest.fixture
+def backend(built):
+    return built[0]
+
+
+def send(backend, targets) -> np.ndarray:
+    """One control tick: the targets ``apply`` reports sent."""
+    sent = backend.apply(ControlCommand(joint_targets_deg=np.asarray(targets, float), error_rad=0.0))
+    backend.advance(DT)
+    return sent
 
 
 def hold(backend, targets, seconds):
@@ -27,6 +40,24 @@ def hold(backend, targets, seconds):
         backend.apply(ControlCommand(joint_targets_deg=np.asarray(targets, float), error_rad=0.0))
         obs = backend.advance(DT)
     return obs
+
+
+def limits_deg(robot) -> np.ndarray:
+    """|θ| limit per joint by its name, read from the robot config (not from the geometry under test)."""
+
+    def limit(joint: str) -> float:
+        if joint.endswith("_hip"):
+            return robot.leg.hip_limit_deg
+        if joint.endswith("_knee"):
+            return robot.leg.knee_limit_deg
+        return robot.body_joint_limit_deg
+
+    return np.array([limit(joint) for joint in JOINT_NAMES])
+
+
+def servo_step_deg(cfg) -> float:
+    """How far a servo turns in one control period at its speed, from the config."""
+    return cfg.robot.servo.max_speed_deg_s / cfg.task.control_hz
 
 
 def centroid(obs):
@@ -86,10 +117,47 @@ def test_joint_targets_are_tracked_within_servo_speed(backend):
     assert max(angles) <= 1.2 * max_speed
 
 
-def test_targets_beyond_the_collision_free_limit_are_clipped(backend):
+ALTERNATE = np.resize([1.0, -1.0], len(JOINT_NAMES))  # every other joint the other way
+
+
+def test_apply_returns_a_target_within_the_limits_unchanged(built):
+    backend, cfg = built
+    step, limits = servo_step_deg(cfg), limits_deg(cfg.robot)
     backend.reset(0)
-    obs = hold(backend, np.full(12, 170.0), 1.0)
-    assert np.all(obs.joints_deg <= backend.geometry.joint_limits_deg + 2.0)
+    near = 0.5 * step * ALTERNATE  # less than one servo step from the rest pose
+    np.testing.assert_allclose(send(backend, near), near, rtol=0, atol=1e-9)
+    inside = 0.8 * limits * ALTERNATE  # reached within limits: then sent as it is, tick after tick
+    for _ in range(math.ceil(limits.max() / step) + 1):
+        send(backend, inside)
+    for _ in range(3):
+        np.testing.assert_allclose(send(backend, inside), inside, rtol=0, atol=1e-9)
+
+
+def test_apply_returns_a_step_beyond_the_servo_speed_slew_limited(built):
+    backend, cfg = built
+    step = servo_step_deg(cfg)
+    backend.reset(0)
+    far = 3.0 * step * ALTERNATE
+    np.testing.assert_allclose(send(backend, far), step * ALTERNATE, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(send(backend, far), 2.0 * step * ALTERNATE, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(send(backend, -far), step * ALTERNATE, rtol=0, atol=1e-9)  # reversing too
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0], ids=["above_plus_limit", "below_minus_limit"])
+def test_apply_returns_targets_beyond_a_limit_clipped_to_it_and_the_joints_stay_inside(built, side):
+    backend, cfg = built
+    step, limits = servo_step_deg(cfg), limits_deg(cfg.robot)
+    backend.reset(0)
+    beyond = side * (limits + 30.0)
+    previous = np.zeros(len(JOINT_NAMES))
+    for _ in range(math.ceil(limits.max() / step) + 5):
+        sent = send(backend, beyond)
+        assert np.all(np.abs(sent) <= limits + 1e-9)
+        assert np.all(np.abs(sent - previous) <= step + 1e-9)
+        previous = sent
+    np.testing.assert_allclose(sent, side * limits, rtol=0, atol=1e-9)
+    obs = hold(backend, beyond, 0.5)
+    assert np.all(np.abs(obs.joints_deg) <= limits + 2.0), obs.joints_deg  # the engine holds them there
 
 
 def test_state_stays_finite_under_a_fast_gait(backend):
@@ -97,6 +165,6 @@ def test_state_stays_finite_under_a_fast_gait(backend):
     obs = None
     for k in range(round(4.0 / DT)):
         s = math.sin(2 * math.pi * k * DT / 0.5)
-        obs = backend.advance(DT) if k % 2 else backend.advance(DT)
         backend.apply(ControlCommand(joint_targets_deg=np.full(12, 30.0 * s), error_rad=0.0))
+        obs = backend.advance(DT)
     assert obs.finite and np.isfinite(obs.red_xy).all()

@@ -8,7 +8,7 @@ import pytest
 from allibot.backends import ControlCommand
 from allibot.episode import run_episode, steering_for
 from allibot.experiment import Experiment
-from allibot.physics.water import GRAVITY, WaterModel, WaterParams
+from allibot.physics.water import GRAVITY, WaterConfig, WaterModel
 from tests.backend_factory import SIM_BACKENDS, make_backend
 
 WATER = ("terrain=water", "gait=anguilliform")
@@ -20,7 +20,7 @@ def one_link(z: float, rotation=None):
 
 
 def test_buoyancy_follows_the_submerged_volume():
-    model = WaterModel(WaterParams(skin=False), BOX)
+    model = WaterModel(WaterConfig(skin=False), BOX)
     full = 1000 * GRAVITY * 8 * BOX.prod()
     for z, fraction in ((0.1, 0.0), (0.025, 0.0), (0.0, 0.5), (-0.025, 1.0), (-0.3, 1.0)):
         center, rotation = one_link(z)
@@ -31,7 +31,7 @@ def test_buoyancy_follows_the_submerged_volume():
 
 
 def test_drag_opposes_motion_in_every_direction():
-    model = WaterModel(WaterParams(), BOX)
+    model = WaterModel(WaterConfig(), BOX)
     rng = np.random.default_rng(0)
     for _ in range(200):
         q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
@@ -48,7 +48,7 @@ def test_drag_opposes_motion_in_every_direction():
 
 
 def test_drag_is_low_along_a_link_and_high_across_it():
-    model = WaterModel(WaterParams(), BOX)
+    model = WaterModel(WaterConfig(), BOX)
     center, rotation = one_link(-0.2)
     along = model.forces(center, rotation, np.array([[0.1, 0, 0]]), np.zeros((1, 3))).force[0, 0]
     across = model.forces(center, rotation, np.array([[0, 0.1, 0]]), np.zeros((1, 3))).force[0, 1]
@@ -67,7 +67,7 @@ def test_a_passive_robot_floats_upright_at_the_predicted_draft(name):
         heights.append(obs.height_m)
     assert np.mean(heights[-50:]) == pytest.approx(predicted, abs=0.004)
     assert obs.tilt_deg < 5.0
-    assert predicted < backend.water.params.surface_height + 0.025  # floating, partly submerged
+    assert predicted < backend.water.config.surface_height + 0.025  # floating, partly submerged
     backend.close()
 
 
@@ -80,9 +80,7 @@ def test_the_water_forces_come_from_the_one_shared_model(name, monkeypatch):
     backend.reset(0)
     before = len(calls)
     backend.advance(0.02)
-    assert len(calls) - before == round(
-        0.02 / backend.timestep if hasattr(backend, "timestep") else 0.02 / backend.model.opt.timestep
-    )
+    assert len(calls) - before == round(0.02 / backend.config.timestep)
     backend.close()
 
 

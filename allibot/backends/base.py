@@ -10,11 +10,12 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 
-from allibot.control.guidance import PDSteering
-from allibot.physics.water import water_for
+from allibot.backends.config import BackendConfig, SimulatorConfig, TerrainConfig
+from allibot.physics.water import WaterModel
 from allibot.robot.geometry import JOINT_NAMES, RobotGeometry
 
 SETTLE_S = 0.4  # simulators let the robot come to rest at the start before the clock starts
@@ -53,70 +54,76 @@ class ControlCommand:
     error_rad: float
 
 
+class OnboardSteering(Protocol):
+    """The steering a robot running its gait on board is given at ``begin`` (``PDSteering`` is one)."""
+
+    kp_body: float  # deg of body offset per deg of error
+    kp_leg: float
+    body_margin: float  # deg, A_B,max − A_B: the body offset saturates there
+    leg_margin: float  # deg, A_H,max − A_H
+
+
 class Backend(ABC):
-    """Reset to a start pose, apply joint targets, advance time, observe markers, close."""
+    """The robot as the episode sees it: reset, apply, advance, observe, close.
 
-    name: str = "backend"
+    A run is ``reset(seed)`` → ``begin(...)`` → ``apply(command)`` and ``advance(period)``
+    once per control period → ``end()``; ``close()`` releases the backend. The backend
+    never ends a run itself: ``allibot.episode`` reads the observations and ends it
+    (docs/episode.md).
 
-    def __init__(
-        self,
-        geometry: RobotGeometry,
-        terrain,
-        slope_deg: float,
-        start_jitter_m: float = 0.0,
-        start_jitter_deg: float = 0.0,
-    ) -> None:
+    The safety limits are applied here, in ``apply``, for every backend: each joint target
+    is clipped to the joint's collision-free limit (``robot.body_joint_limit_deg``,
+    ``robot.leg.hip_limit_deg``, ``robot.leg.knee_limit_deg``) and may move at most
+    ``robot.servo.max_speed_deg_s`` × ``control_period_s`` from the previous one.
+
+    Override points for a new backend (marked ``OVERRIDE``): ``_reset`` and ``_advance``
+    (required; a ``SimulatorBackend`` also ``_build``); ``_on_command``, ``begin``, ``end``,
+    ``emergency_stop``, ``close`` (optional, no-ops here). A new backend also gets a config
+    dataclass (``allibot/backends/config.py``, registered in ``allibot/config/schema.py``),
+    a ``conf/backend/<name>.yaml`` and a branch in ``backend_from_config``.
+    """
+
+    config: BackendConfig
+
+    def __init__(self, config: BackendConfig, geometry: RobotGeometry, control_period_s: float) -> None:
+        self.config = config
         self.geometry = geometry
-        self.water = water_for(terrain, geometry)
-        self.slope_deg = 0.0 if self.water is not None else slope_deg  # the water surface is level
-        # Simulators place the root link's centre here: afloat at its draft, or standing on the ground.
-        self.start_height = (
-            self.water.equilibrium_height(geometry.total_mass)
-            if self.water is not None
-            else geometry.link_height + 0.003
-        )
-        self.jitter_m, self.jitter_rad = start_jitter_m, math.radians(start_jitter_deg)
         self.limits_rad = np.radians(geometry.joint_limits_deg)
-        self.max_speed_rad_s = math.radians(geometry.servo["max_speed_deg_s"])
-        self._target = np.zeros(len(JOINT_NAMES))
+        # A servo moves at most this far between two commands.
+        self.max_step_rad = math.radians(geometry.servo["max_speed_deg_s"]) * control_period_s
         self._setpoint = np.zeros(len(JOINT_NAMES))
 
     def reset(self, seed: int) -> Observation:
         """Place the robot at the start, standing, joints at zero. ``seed`` draws the start jitter."""
-        self._target[:] = 0.0
         self._setpoint[:] = 0.0
         return self._reset(np.random.default_rng(seed))
 
-    def start_pose(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        """Root position (x, y) and yaw that put the marker centroid at the jittered start."""
-        start = rng.uniform(-self.jitter_m, self.jitter_m, 2)
-        yaw = rng.uniform(-self.jitter_rad, self.jitter_rad)
-        offset = self.geometry.marker_centroid_in_root
-        c, s = math.cos(yaw), math.sin(yaw)
-        return start - np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]]), yaw
+    def apply(self, command: ControlCommand) -> np.ndarray:
+        """Take the tick's command; return the joint targets sent (deg, JOINT_NAMES order).
 
-    def apply(self, command: ControlCommand) -> None:
-        """Take the tick's command; joint targets are clipped to the collision-free limits."""
-        self._target = np.clip(np.radians(command.joint_targets_deg), -self.limits_rad, self.limits_rad)
+        They are the command's targets clipped to the collision-free limits, then moved
+        from the previous ones by at most the servo's speed × the control period.
+        """
+        target = np.clip(np.radians(command.joint_targets_deg), -self.limits_rad, self.limits_rad)
+        self._setpoint += np.clip(target - self._setpoint, -self.max_step_rad, self.max_step_rad)
         self._on_command(command)
+        return np.degrees(self._setpoint)
 
     def advance(self, duration: float) -> Observation:
-        """Run for ``duration`` seconds, the servo setpoints slewing at most at servo speed."""
-        step = self.max_speed_rad_s * duration
-        self._setpoint += np.clip(self._target - self._setpoint, -step, step)
+        """Run for ``duration`` seconds (one control period) holding the targets ``apply`` sent."""
         return self._advance(duration, self._setpoint)
 
-    def begin(self, gait_name: str, params: Mapping[str, float], steering: PDSteering) -> None:  # noqa: B027
-        """A run starts (after ``reset``). A robot that runs its gait on board gets it here."""
+    def begin(self, gait_name: str, params: Mapping[str, float], steering: OnboardSteering) -> None:  # noqa: B027
+        """OVERRIDE (optional). A run starts (after ``reset``); a robot running its gait on board gets it here."""
 
     def end(self) -> None:  # noqa: B027 - optional hook
-        """The run ended (goal, timeout, flip ...): stop the robot."""
+        """OVERRIDE (optional). The run ended (goal, timeout, flip ...): stop the robot."""
 
     def emergency_stop(self) -> None:  # noqa: B027 - optional hook
-        """Ctrl-C or a fault: servos to the safe pose before anything else happens."""
+        """OVERRIDE (optional). Ctrl-C or a fault: servos to the safe pose before anything else happens."""
 
     def close(self) -> None:  # noqa: B027 - optional hook
-        """Release the engine or the link."""
+        """OVERRIDE (optional). Release the engine or the link."""
 
     def __enter__(self) -> Backend:
         return self
@@ -126,10 +133,91 @@ class Backend(ABC):
 
     # Engine side -------------------------------------------------------------------------
     @abstractmethod
-    def _reset(self, rng: np.random.Generator) -> Observation: ...
+    def _reset(self, rng: np.random.Generator) -> Observation:
+        """OVERRIDE (required). Put the robot at the start, joints at zero; the first observation (time 0)."""
 
     @abstractmethod
-    def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation: ...
+    def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
+        """OVERRIDE (required). Track ``setpoint_rad`` (JOINT_NAMES order) for ``duration`` s; observe."""
 
     def _on_command(self, command: ControlCommand) -> None:  # noqa: B027 - optional hook
-        """Backends that need more than joint targets (the hardware link) read them here."""
+        """OVERRIDE (optional). Backends that need more than joint targets (the hardware link) read them here."""
+
+
+SimulatorConfigT = TypeVar("SimulatorConfigT", bound=SimulatorConfig)
+
+
+class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
+    """What the simulation engines share: the terrain (ground or water), the slope, the start pose.
+
+    **Arguments** ``(config, geometry, terrain, slope_deg, control_period_s)``, as
+    ``backend_from_config`` passes them from the composed config:
+
+    - ``config``: the engine's ``SimulatorConfig`` subclass (``backend.<key>=...``);
+      ``start_jitter_m`` (m, default 0.01) and ``start_jitter_deg`` (deg, default 2.0) bound
+      the seeded, uniform noise of the start position (x and y) and heading.
+    - ``geometry``: the ``RobotGeometry`` of ``conf/robot`` (links, legs, joint limits, servo).
+    - ``terrain`` (``TerrainConfig``): ``friction`` is the ground's; with ``water`` set there
+      is no ground and the shared water model (``allibot/physics/water.py``) pushes each
+      spine link before every physics step.
+    - ``slope_deg``: ground slope, deg, uphill (+x) positive: gravity is tilted and the
+      ground stays the course plane. Ignored on water (the surface is level).
+    - ``control_period_s``: s between two commands (1 / ``task.control_hz``, 0.02 by
+      default); a servo turns at most its speed times this per command.
+
+    **Action** ``apply(ControlCommand)``: 12 joint targets, deg, ``JOINT_NAMES`` order (4 body
+    yaw joints head to tail, 4 hips, 4 knees), clipped and slewed here; it returns them.
+
+    **Observation** (``reset``, ``advance``): ``time`` s since the start, after ``SETTLE_S``
+    (0.4 s) of settling; ``red_xy`` / ``green_xy`` in the course frame, m; ``tilt_deg`` of the
+    front torso from the ground normal; ``joints_deg`` measured; ``height_m`` of the front
+    torso's centre; ``finite`` False once the physics state has diverged.
+
+    **Start** ``reset(seed)``: joints at zero, the marker centroid at the course origin
+    heading +x within the seeded jitter, standing (afloat at its draft on water).
+
+    **Episode end**, decided by ``allibot/episode.py`` from the observations (docs/episode.md):
+    ``reached`` (marker centroid within ``task.acceptance_radius_m`` of the goal),
+    ``timeout`` (``task.timeout_s`` simulated), ``flipped`` (``tilt_deg`` above
+    ``task.flip_tilt_deg``), ``left_arena`` (beyond ``task.arena_half_width_m`` beside the
+    course or behind the start), ``failed`` (``finite`` False).
+    """
+
+    config: SimulatorConfigT
+
+    def __init__(
+        self,
+        config: SimulatorConfigT,
+        geometry: RobotGeometry,
+        terrain: TerrainConfig,
+        slope_deg: float,
+        control_period_s: float,
+    ) -> None:
+        super().__init__(config, geometry, control_period_s)
+        self.water = (
+            None
+            if terrain.water is None
+            else WaterModel(terrain.water, np.array([link.half_size for link in geometry.links]))
+        )
+        self.slope_deg = 0.0 if self.water is not None else slope_deg  # the water surface is level
+        # The root link's centre starts here: afloat at its draft, or standing on the ground.
+        self.start_height = (
+            self.water.equilibrium_height(geometry.total_mass)
+            if self.water is not None
+            else geometry.link_height + 0.003
+        )
+        self._build(terrain)
+
+    @abstractmethod
+    def _build(self, terrain: TerrainConfig) -> None:
+        """OVERRIDE (required). Build the engine's world from ``self.config`` and ``self.geometry``:
+        the robot, and the ground (``terrain.friction``) unless ``self.water`` is set."""
+
+    def start_pose(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        """Root position (x, y) and yaw that put the marker centroid at the jittered start."""
+        jitter_m, jitter_rad = self.config.start_jitter_m, math.radians(self.config.start_jitter_deg)
+        start = rng.uniform(-jitter_m, jitter_m, 2)
+        yaw = rng.uniform(-jitter_rad, jitter_rad)
+        offset = self.geometry.marker_centroid_in_root
+        c, s = math.cos(yaw), math.sin(yaw)
+        return start - np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]]), yaw

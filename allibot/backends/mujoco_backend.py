@@ -7,9 +7,10 @@ import math
 import mujoco
 import numpy as np
 
-from allibot.backends.base import SETTLE_S, Backend, Observation
+from allibot.backends.base import SETTLE_S, Observation, SimulatorBackend
+from allibot.backends.config import MujocoBackendConfig, TerrainConfig
 from allibot.backends.mujoco_model import build_spec
-from allibot.robot.geometry import JOINT_NAMES, RobotGeometry
+from allibot.robot.geometry import JOINT_NAMES
 
 DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -18,23 +19,38 @@ DIVERGENCE_WARNINGS = (
 )
 
 
-class MujocoBackend(Backend):
-    name = "mujoco"
+class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
+    """The Alli-bot in MuJoCo (``backend=mujoco``, the default), built through ``MjSpec`` from ``conf/robot``.
 
-    def __init__(
-        self,
-        geometry: RobotGeometry,
-        terrain,
-        slope_deg: float,
-        timestep: float = 0.002,
-        solver_iterations: int = 20,
-        start_jitter_m: float = 0.01,
-        start_jitter_deg: float = 2.0,
-        name: str = "mujoco",
-    ) -> None:
-        super().__init__(geometry, terrain, slope_deg, start_jitter_m, start_jitter_deg)
+    **Arguments** ``MujocoBackend(config, geometry, terrain, slope_deg, control_period_s)``
+    (``SimulatorBackend`` describes the last four). ``config`` is a ``MujocoBackendConfig``:
+    ``timestep`` s per physics step, implicit-fast integrator (default 0.002);
+    ``solver_iterations`` (default 20); ``start_jitter_m`` (default 0.01 m) and
+    ``start_jitter_deg`` (default 2.0°).
+
+    **Action**: the 12 servos are position actuators (``robot.servo.kp_nm_per_rad``, damped
+    by ``damping_ratio``, force-limited to ``stall_torque_nm``, with a rotor inertia) with
+    the joints' limits as their control range; ``apply`` returns the targets they are sent.
+
+    **Observation**: as ``SimulatorBackend``'s, the markers being sites on the torsos;
+    ``finite`` is also False once MuJoCo has reset a bad state itself (its BADQPOS, BADQVEL
+    or BADQACC warning), which a run ends as ``failed``.
+
+    **Episode end**: ``reached``, ``timeout``, ``flipped``, ``left_arena`` or ``failed``,
+    decided by ``allibot/episode.py`` (see ``SimulatorBackend``, docs/episode.md).
+
+    **Overrides**: ``_build``, ``_reset`` and ``_advance``, the required override points.
+    """
+
+    def _build(self, terrain: TerrainConfig) -> None:
+        geometry = self.geometry
         self.spec = build_spec(
-            geometry, terrain.friction, self.slope_deg, timestep, solver_iterations, ground=self.water is None
+            geometry,
+            terrain.friction,
+            self.slope_deg,
+            self.config.timestep,
+            self.config.solver_iterations,
+            ground=self.water is None,
         )
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)

@@ -15,38 +15,47 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from allibot.backends.base import SETTLE_S, Backend, Observation, gravity_vector
+from allibot.backends.base import SETTLE_S, Observation, SimulatorBackend, gravity_vector
+from allibot.backends.config import PybulletBackendConfig, TerrainConfig
 from allibot.backends.urdf import robot_urdf
-from allibot.robot.geometry import JOINT_NAMES, RobotGeometry
+from allibot.robot.geometry import JOINT_NAMES
 
 
-class PybulletBackend(Backend):
-    name = "pybullet"
+class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
+    """The Alli-bot in PyBullet (``backend=pybullet``), on a URDF generated from ``conf/robot``.
 
-    def __init__(
-        self,
-        geometry: RobotGeometry,
-        terrain,
-        slope_deg: float,
-        timestep: float = 0.002,
-        solver_iterations: int = 50,
-        position_gain: float = 0.3,
-        start_jitter_m: float = 0.01,
-        start_jitter_deg: float = 2.0,
-        name: str = "pybullet",
-    ) -> None:
-        super().__init__(geometry, terrain, slope_deg, start_jitter_m, start_jitter_deg)
-        self.timestep, self.position_gain = timestep, position_gain
+    **Arguments** ``PybulletBackend(config, geometry, terrain, slope_deg, control_period_s)``
+    (``SimulatorBackend`` describes the last four). ``config`` is a ``PybulletBackendConfig``:
+    ``timestep`` s per physics step (default 0.002); ``solver_iterations`` (default 50);
+    ``position_gain`` of Bullet's motor constraint (default 0.3); ``start_jitter_m``
+    (default 0.01 m) and ``start_jitter_deg`` (default 2.0°). The ground's friction is
+    multiplied by the robot's, which are 1.
+
+    **Action**: the 12 servos are Bullet's position motors, force-limited to
+    ``robot.servo.stall_torque_nm``; the wheels' axles are free. ``apply`` returns the
+    targets the motors are sent.
+
+    **Observation**: as ``SimulatorBackend``'s, the front torso being the URDF's base;
+    ``finite`` is False once the base, a joint or a marker is non-finite (then no tilt).
+
+    **Episode end**: ``reached``, ``timeout``, ``flipped``, ``left_arena`` or ``failed``,
+    decided by ``allibot/episode.py`` (see ``SimulatorBackend``, docs/episode.md).
+
+    **Overrides**: ``_build``, ``_reset``, ``_advance`` (required) and ``close``, which disconnects the engine.
+    """
+
+    def _build(self, terrain: TerrainConfig) -> None:
+        geometry, config = self.geometry, self.config
         self.client = pybullet.connect(pybullet.DIRECT)
         p, c = pybullet, self.client
         p.setGravity(*gravity_vector(self.slope_deg), physicsClientId=c)
         p.setPhysicsEngineParameter(
-            fixedTimeStep=timestep, numSolverIterations=solver_iterations, physicsClientId=c
+            fixedTimeStep=config.timestep, numSolverIterations=config.solver_iterations, physicsClientId=c
         )
         if self.water is None:
             plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
             ground = p.createMultiBody(0, plane, physicsClientId=c)
-            p.changeDynamics(ground, -1, lateralFriction=float(terrain.friction), physicsClientId=c)
+            p.changeDynamics(ground, -1, lateralFriction=terrain.friction, physicsClientId=c)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "allibot.urdf"
             path.write_text(robot_urdf(geometry))
@@ -86,7 +95,7 @@ class PybulletBackend(Backend):
             p.resetJointState(self.robot, j, 0.0, 0.0, physicsClientId=c)
         self._command(np.zeros(len(JOINT_NAMES)))
         self._time = 0.0
-        self._step(round(SETTLE_S / self.timestep))
+        self._step(round(SETTLE_S / self.config.timestep))
         self._t0 = self._time
         return self._observe()
 
@@ -98,7 +107,7 @@ class PybulletBackend(Backend):
             pybullet.POSITION_CONTROL,
             targetPositions=list(setpoint_rad),
             forces=[self._stall] * n,
-            positionGains=[self.position_gain] * n,
+            positionGains=[self.config.position_gain] * n,
             velocityGains=[1.0] * n,
             physicsClientId=self.client,
         )
@@ -108,7 +117,7 @@ class PybulletBackend(Backend):
             if self.water is not None:  # external forces last one step: apply them before each
                 self._apply_water()
             pybullet.stepSimulation(physicsClientId=self.client)
-        self._time += n * self.timestep
+        self._time += n * self.config.timestep
 
     def _apply_water(self) -> None:
         p, c = pybullet, self.client
@@ -138,7 +147,7 @@ class PybulletBackend(Backend):
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
         self._command(setpoint_rad)
-        self._step(max(1, round(duration / self.timestep)))
+        self._step(max(1, round(duration / self.config.timestep)))
         return self._observe()
 
     def _observe(self) -> Observation:

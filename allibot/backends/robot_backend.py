@@ -18,8 +18,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from allibot.backends.base import Backend, ControlCommand, Observation
-from allibot.control.guidance import PDSteering
+from allibot.backends.base import Backend, ControlCommand, Observation, OnboardSteering
+from allibot.backends.config import RobotBackendConfig
 from allibot.hardware.link import LinkError, SerialLink
 from allibot.hardware.protocol import VERSION, Gait, Message, State, Type, set_gait
 from allibot.robot.geometry import RobotGeometry
@@ -35,36 +35,60 @@ class OperatorAbort(KeyboardInterrupt):
 
 
 class RobotBackend(Backend):
-    name = "robot"
+    """The physical Alli-bot (``backend=robot``): serial link out, overhead camera in (docs/hardware.md).
 
-    def __init__(
-        self,
-        geometry: RobotGeometry,
-        terrain,
-        slope_deg: float,
-        port: str,
-        baudrate: int = 57600,
-        camera: str = "0",
-        calibration: str = "calibration.json",
-        interactive: bool = True,
-        max_frame_age_s: float = 0.5,
-        marker_lost_s: float = 1.0,
-        status_timeout_s: float = 1.5,
-        name: str = "robot",
-    ) -> None:
-        super().__init__(geometry, terrain, slope_deg)
-        self.interactive = interactive
-        self.max_frame_age_s, self.marker_lost_s, self.status_timeout_s = (
-            max_frame_age_s,
-            marker_lost_s,
-            status_timeout_s,
-        )
-        self.calibration = FloorCalibration.load(calibration)
-        self.link = SerialLink(port, baudrate)
+    **Arguments** ``RobotBackend(config, geometry, control_period_s)``, built by
+    ``backend_from_config`` from the composed config (no terrain or slope: the robot is on
+    whatever floor it stands on):
+
+    - ``config`` (``RobotBackendConfig``, ``backend.<key>=`` on the command line): ``port``
+      the serial (ZigBee) device, a pty or ``socket://host:port`` (default ``/dev/ttyUSB0``);
+      ``baudrate`` (default 57600); ``camera`` device index, video file or stream URL
+      (default ``"0"``); ``calibration`` the floor homography file from
+      ``python -m allibot.calibrate`` (default ``calibration.json``); ``interactive`` prompt
+      the operator before each run (default true); ``max_frame_age_s`` newest frame older
+      than this, s: the camera stalled (default 0.5); ``marker_lost_s`` s a marker may stay
+      unseen, its last position held, before the run fails (default 1.0);
+      ``status_timeout_s`` s without a STATUS frame: the link is down (default 1.5).
+    - ``geometry``: the ``RobotGeometry`` of ``conf/robot`` (the host's joint limits).
+    - ``control_period_s``: s between two commands (1 / ``task.control_hz``, default 0.02).
+
+    **Action** ``apply(ControlCommand)``: the robot runs the gait on board (``begin`` sends it
+    with the steering gains), so only ``error_rad`` goes out, as ERROR_ANGLE, each tick; the
+    returned joint targets are the command's after the base class's limits, which the
+    firmware enforces again. ``advance`` paces the loop in real time on the camera's clock.
+
+    **Observation**: ``time`` s since the run began, by camera timestamps; ``red_xy`` /
+    ``green_xy`` on the floor, m, through the calibration (a marker missed for up to
+    ``marker_lost_s`` holds its last position, never extrapolated); no tilt, joints or
+    height; ``fault`` set when the link is silent, the camera stalls, a marker stays lost,
+    the robot's watchdog fires, or the operator skips the run.
+
+    **Start** ``reset(seed)``: the operator places the robot (prompted when ``interactive``);
+    the first frame showing both markers. ``seed`` is unused: the start is where it stands.
+
+    **Episode end** (``allibot/episode.py``, docs/episode.md; the backend never ends a run):
+    ``reached`` (marker centroid within ``task.acceptance_radius_m`` of the goal),
+    ``timeout`` (``task.timeout_s`` on the camera's clock), ``left_arena`` (beyond
+    ``task.arena_half_width_m``), ``failed`` (a ``fault``); never ``flipped``, as no tilt is
+    observed. ``end`` sends STOP; Ctrl-C sends ESTOP (``emergency_stop``) first.
+
+    **Overrides**: ``_reset``, ``_advance`` (required), ``_on_command``, ``begin``, ``end``,
+    ``emergency_stop`` and ``close`` (the serial link and the camera).
+    """
+
+    config: RobotBackendConfig
+
+    def __init__(self, config: RobotBackendConfig, geometry: RobotGeometry, control_period_s: float) -> None:
+        super().__init__(config, geometry, control_period_s)
+        self.calibration = FloorCalibration.load(config.calibration)
+        self.link = SerialLink(config.port, config.baudrate)
         hello = self.link.request(Message(Type.HELLO, self.link.next_seq()))
         if hello.type is not Type.VERSION or hello.values[0] != VERSION:
-            raise LinkError(f"backend.port: the robot on {port} speaks protocol {hello.values[0]}, not {VERSION}")
-        self.camera = Camera(camera)
+            raise LinkError(
+                f"backend.port: the robot on {config.port} speaks protocol {hello.values[0]}, not {VERSION}"
+            )
+        self.camera = Camera(config.camera)
         self.detector = MarkerDetector()
         self._run_start = 0.0
         self._tick_start = 0.0
@@ -73,7 +97,7 @@ class RobotBackend(Backend):
 
     # Between runs -------------------------------------------------------------------------
     def _reset(self, rng: np.random.Generator) -> Observation:
-        if self.interactive:
+        if self.config.interactive:
             answer = input("place the robot at the start, then press Enter (s = skip this run, a = abort): ")
             if answer.strip().lower().startswith("a"):
                 raise OperatorAbort
@@ -91,7 +115,7 @@ class RobotBackend(Backend):
             obs = Observation(0.0, None, None, fault="markers not visible at the start")
         return obs
 
-    def begin(self, gait_name: str, params: Mapping[str, float], steering: PDSteering) -> None:
+    def begin(self, gait_name: str, params: Mapping[str, float], steering: OnboardSteering) -> None:
         values = {
             **params,
             "kp_body": steering.kp_body,
@@ -106,7 +130,7 @@ class RobotBackend(Backend):
             reply = self.link.request(message)
             if reply.type is Type.NACK:
                 raise LinkError(f"the robot refused {message.type.name} (reason {reply.values[2]})")
-        _, stamp = self.camera.latest(self.max_frame_age_s)
+        _, stamp = self.camera.latest(self.config.max_frame_age_s)
         self._run_start = self._tick_start = stamp
         self._running = True
 
@@ -134,7 +158,7 @@ class RobotBackend(Backend):
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
         # The robot runs its own gait: pace the loop in real time, on the camera's clock.
-        self.camera.wait_newer(self._tick_start + duration, timeout_s=duration + self.max_frame_age_s)
+        self.camera.wait_newer(self._tick_start + duration, timeout_s=duration + self.config.max_frame_age_s)
         obs = self._observe_frame(self._tick_start + duration)
         self._tick_start = max(self._tick_start + duration, time.monotonic() - duration)
         return obs
@@ -143,12 +167,12 @@ class RobotBackend(Backend):
         status = self.link.status
         if self._running and status is not None and status.values[0] == int(State.WATCHDOG):
             return Observation(now - self._run_start, None, None, fault="the robot's watchdog stopped its servos")
-        if self._running and time.monotonic() - self.link.status_time > self.status_timeout_s:
+        if self._running and time.monotonic() - self.link.status_time > self.config.status_timeout_s:
             return Observation(
                 now - self._run_start, None, None, fault="serial link silent: no status from the robot"
             )
         try:
-            frame, stamp = self.camera.latest(self.max_frame_age_s)
+            frame, stamp = self.camera.latest(self.config.max_frame_age_s)
         except CameraError as exc:
             return Observation(now - self._run_start, None, None, fault=str(exc))
         red_px, green_px = self.detector.detect(frame)
@@ -157,10 +181,12 @@ class RobotBackend(Backend):
             red, green = self.calibration.to_floor(red_px), self.calibration.to_floor(green_px)
             self._last_seen = (red, green, stamp)
             return Observation(t, red, green)
-        if self._last_seen is not None and stamp - self._last_seen[2] <= self.marker_lost_s:
+        if self._last_seen is not None and stamp - self._last_seen[2] <= self.config.marker_lost_s:
             return Observation(t, self._last_seen[0], self._last_seen[1])  # held, not extrapolated
         lost = "red" if red_px is None else "green"
-        return Observation(t, None, None, fault=f"{lost} marker lost for more than {self.marker_lost_s:g} s")
+        return Observation(
+            t, None, None, fault=f"{lost} marker lost for more than {self.config.marker_lost_s:g} s"
+        )
 
     def close(self) -> None:
         self.end()

@@ -2,7 +2,10 @@
 
 Each YAML file in ``conf/<group>/`` starts from the schema registered here as
 ``<group>/base_<name>`` so that Hydra type-checks overrides (``slope=abc`` is refused
-while composing) and unknown keys are rejected.
+while composing) and unknown keys are rejected. The dataclasses hold every default; a
+YAML file says only what differs. Those a lower layer is built from live beside it and
+are registered here: the backends' and the terrain's in ``allibot.backends.config``, the
+water's in ``allibot.physics.water``.
 """
 
 from __future__ import annotations
@@ -13,6 +16,14 @@ from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
+
+from allibot.backends.config import (
+    BackendConfig,
+    MujocoBackendConfig,
+    PybulletBackendConfig,
+    RobotBackendConfig,
+    TerrainConfig,
+)
 
 
 @dataclass
@@ -29,8 +40,10 @@ class BoxLinkConfig:
 
 @dataclass
 class ServoConfig:
+    """The Alli-bot's HK15328D servos (thesis 5)."""
+
     stall_torque_nm: float = 1.18  # HK15328D: 12 kg·cm at 6 V
-    max_speed_deg_s: float = 300.0  # no-load ≈ 0.2 s / 60°
+    max_speed_deg_s: float = 300.0  # HK15328D no-load ≈ 0.20 s / 60° at 6 V
     kp_nm_per_rad: float = 6.0  # position loop stiffness of the servo model
     damping_ratio: float = 1.0
 
@@ -66,7 +79,7 @@ class MarkerConfig:
 
 @dataclass
 class RobotConfig:
-    name: str = "allibot"
+    name: str = MISSING
     links: list[BoxLinkConfig] = MISSING
     joint_gap: float = MISSING  # m between consecutive links
     body_joint_limit_deg: float = MISSING  # collision-free |body joint| (A_B max)
@@ -78,72 +91,11 @@ class RobotConfig:
 
 
 @dataclass
-class WaterConfig:
-    density: float = 1000.0  # kg/m³
-    surface_height: float = 0.0  # m
-    drag_along: float = 0.3  # drag coefficient along a link (bare robot)
-    drag_across: float = 1.5  # across a link (flat plate broadside)
-    drag_vertical: float = 1.5
-    skin: bool = True  # the PVC skin of thesis 5.7
-    skin_volume_factor: float = 1.25  # volume the skin encloses, over the bare links'
-    skin_drag_along: float = 0.15  # the smooth tube's drag coefficient along the body
-
-
-@dataclass
-class TerrainConfig:
-    name: str = MISSING
-    friction: float = MISSING  # sliding friction coefficient of the ground against rubber feet
-    description: str = ""
-    water: WaterConfig | None = None  # set: no ground; the robot floats and swims
-
-
-@dataclass
 class GaitConfig:
     name: str = MISSING
     pattern: Any = MISSING  # {_target_: ...}, the joint-curve generator
     params: dict[str, float] = MISSING  # hand-tuned / fixed values (the baseline)
     search_space: dict[str, list[float]] = MISSING  # tuned name -> [low, high]
-
-
-@dataclass
-class BackendConfig:
-    _target_: str = MISSING
-    name: str = MISSING
-
-
-@dataclass
-class MujocoBackendConfig(BackendConfig):
-    _target_: str = "allibot.backends.mujoco_backend.MujocoBackend"
-    name: str = "mujoco"
-    timestep: float = 0.002  # s
-    solver_iterations: int = 20
-    start_jitter_m: float = 0.01  # seeded start-pose noise, so repeats differ as on the robot
-    start_jitter_deg: float = 2.0
-
-
-@dataclass
-class PybulletBackendConfig(BackendConfig):
-    _target_: str = "allibot.backends.pybullet_backend.PybulletBackend"
-    name: str = "pybullet"
-    timestep: float = 0.002  # s
-    solver_iterations: int = 50
-    position_gain: float = 0.3  # Bullet's motor-constraint gain for the position servos
-    start_jitter_m: float = 0.01
-    start_jitter_deg: float = 2.0
-
-
-@dataclass
-class RobotBackendConfig(BackendConfig):
-    _target_: str = "allibot.backends.robot_backend.RobotBackend"
-    name: str = "robot"
-    port: str = "/dev/ttyUSB0"  # the ZigBee serial adapter (or the emulator's pty, or socket://host:port)
-    baudrate: int = 57600
-    camera: str = "0"  # device index, video file or stream URL
-    calibration: str = "calibration.json"  # from python -m allibot.calibrate
-    interactive: bool = True  # prompt the operator between runs; false for automation
-    max_frame_age_s: float = 0.5
-    marker_lost_s: float = 1.0
-    status_timeout_s: float = 1.5
 
 
 @dataclass

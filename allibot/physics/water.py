@@ -28,23 +28,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from allibot.errors import ConfigError
+
 GRAVITY = 9.81
 
 
-@dataclass(frozen=True)
-class WaterParams:
+@dataclass
+class WaterConfig:
+    """``terrain.water``: the schema of still water, and the one home of its coefficients' defaults."""
+
     density: float = 1000.0  # kg/m³
     surface_height: float = 0.0  # m, world z of the free surface
-    drag_along: float = 0.3
-    drag_across: float = 1.5
+    drag_along: float = 0.3  # drag coefficient along a link (bare robot)
+    drag_across: float = 1.5  # across a link (flat plate broadside)
     drag_vertical: float = 1.5
-    skin: bool = True
-    skin_volume_factor: float = 1.25
-    skin_drag_along: float = 0.15
-
-    @classmethod
-    def from_config(cls, cfg) -> WaterParams:
-        return cls(**{k: (bool(cfg[k]) if k == "skin" else float(cfg[k])) for k in cls.__dataclass_fields__})
+    skin: bool = True  # the PVC skin of thesis 5.7
+    skin_volume_factor: float = 1.25  # volume the skin encloses, over the bare links'
+    skin_drag_along: float = 0.15  # the smooth tube's drag coefficient along the body
 
     @property
     def volume_factor(self) -> float:
@@ -69,15 +69,15 @@ class WaterForces:
 class WaterModel:
     """Forces on box-shaped links (half sizes in the link frame) in still water."""
 
-    def __init__(self, params: WaterParams, half_sizes: np.ndarray) -> None:
-        self.params = params
-        self.half = np.asarray(half_sizes, float) * params.volume_factor ** (1 / 3)
+    def __init__(self, config: WaterConfig, half_sizes: np.ndarray) -> None:
+        self.config = config
+        self.half = np.asarray(half_sizes, float) * config.volume_factor ** (1 / 3)
         self.volume = 8.0 * np.prod(self.half, axis=1)
         x, y, z = (2 * self.half).T
         self.areas = np.stack([y * z, x * z, x * y], axis=1)  # normal to along, across, vertical
         # Strip-theory rotational drag constants per axis (roll, pitch, yaw about link x, y, z).
-        c = params.coefficients
-        self.rot = params.density * np.stack(
+        c = config.coefficients
+        self.rot = config.density * np.stack(
             [
                 c[2] * x * (2 * self.half[:, 1]) ** 4 / 64,  # roll: the box's width sweeps vertically
                 c[2] * y * x**4 / 64,  # pitch: its length sweeps vertically
@@ -90,7 +90,7 @@ class WaterModel:
         """Submerged fraction, bottom height and vertical half extent of each link."""
         half_z = np.einsum("nk,nk->n", np.abs(rotation[:, 2, :]), self.half)
         bottom = center[:, 2] - half_z
-        depth = self.params.surface_height - bottom
+        depth = self.config.surface_height - bottom
         return np.clip(depth / (2 * half_z), 0.0, 1.0), bottom, half_z
 
     def forces(
@@ -101,7 +101,7 @@ class WaterModel:
         ``center`` (n, 3), ``rotation`` (n, 3, 3) link-to-world, ``velocity`` (n, 3) of the
         link centres and ``angular_velocity`` (n, 3), all in the world frame.
         """
-        p = self.params
+        p = self.config
         frac, bottom, half_z = self.submerged(center, rotation)
         buoyancy = p.density * GRAVITY * self.volume * frac
         v_local = np.einsum("nji,nj->ni", rotation, velocity)  # Rᵀ v
@@ -118,9 +118,9 @@ class WaterModel:
 
     def equilibrium_height(self, total_mass: float) -> float:
         """Height of the links' centres (level, all at one height) at which buoyancy carries the mass."""
-        p = self.params
+        p = self.config
         if p.density * self.volume.sum() <= total_mass:
-            raise ValueError(
+            raise ConfigError(
                 f"terrain.water: the robot ({total_mass:.2f} kg) is heavier than the water it can "
                 f"displace ({p.density * self.volume.sum():.2f} kg); it would sink"
             )
@@ -136,12 +136,3 @@ class WaterModel:
             else:
                 high = mid
         return 0.5 * (low + high)
-
-
-def water_for(terrain, geometry) -> WaterModel | None:
-    """The water model of a terrain (None on land), over the robot's spine links."""
-    if terrain.get("water") is None:
-        return None
-    return WaterModel(
-        WaterParams.from_config(terrain.water), np.array([link.half_size for link in geometry.links])
-    )

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from allibot.errors import ConfigError
+
 BODY_JOINTS = ("head_joint", "torso_joint", "tail_joint_2", "tail_joint_1")
 LEG_NAMES = ("front_left", "front_right", "rear_left", "rear_right")  # legs 1..4
 HIP_JOINTS = tuple(f"{leg}_hip" for leg in LEG_NAMES)
@@ -106,8 +108,11 @@ def build_geometry(robot) -> RobotGeometry:
     """From a ``RobotConfig`` (or its DictConfig) to frames, sizes and limits."""
     links_cfg = list(robot.links)
     names = [link.name for link in links_cfg]
-    if len(links_cfg) != 5 or names.index("front_torso") != 1:
-        raise ValueError("robot.links: expected 5 links head, front_torso, rear_torso, tail_1, tail_2")
+    if len(names) != 5 or names[1] != "front_torso":
+        raise ConfigError(
+            "robot.links: expected 5 links head, front_torso, rear_torso, tail_1, tail_2; "
+            f"got [{', '.join(names)}]"
+        )
     leg = robot.leg
     gap = robot.joint_gap
     z_link = leg.shank_length + leg.foot_radius - leg.foot_preload
@@ -184,9 +189,9 @@ def build_geometry(robot) -> RobotGeometry:
             )
         )
 
-    def marker(cfg) -> Marker:
+    def marker(cfg, key: str) -> Marker:
         if cfg.link not in by_name:
-            raise ValueError(f"robot marker link: '{cfg.link}' is not one of {', '.join(by_name)}")
+            raise ConfigError(f"{key}.link: '{cfg.link}' is not one of {', '.join(by_name)}")
         link = by_name[cfg.link]
         pos = link.center + np.array([cfg.offset[0], cfg.offset[1], link.half_size[2]])
         return Marker(cfg.link, pos, COLORS.get(cfg.color, (1, 1, 0, 1)))
@@ -195,8 +200,8 @@ def build_geometry(robot) -> RobotGeometry:
     return RobotGeometry(
         links=tuple(links),
         legs=tuple(legs),
-        red_marker=marker(robot.red_marker),
-        green_marker=marker(robot.green_marker),
+        red_marker=marker(robot.red_marker, "robot.red_marker"),
+        green_marker=marker(robot.green_marker, "robot.green_marker"),
         link_height=z_link,
         joint_limits_deg=limits,
         thigh_mass=leg.thigh_mass,

@@ -1,10 +1,6 @@
 # The physical Alli-bot (docs/hardware.md): serial (ZigBee) link + overhead camera.
 #   python -m allibot backend=robot backend.port=/dev/ttyUSB0 backend.camera=0
+# Every setting and its default: RobotBackendConfig in allibot/backends/config.py.
 defaults:
   - base_robot
   - _self_
-port: /dev/ttyUSB0
-baudrate: 57600
-camera: "0"
-calibration: calibration.json
-interactive: true

@@ -33,10 +33,6 @@ wheel:
   radius: 0.018
   mass: 0.010
   axle_damping: 0.0005
-servo:
-  stall_torque_nm: 1.18     # HK15328D, 12 kg·cm at 6 V (thesis 5)
-  max_speed_deg_s: 300.0    # HK15328D no-load ≈ 0.20 s / 60° at 6 V
-  kp_nm_per_rad: 6.0
-  damping_ratio: 1.0
-red_marker: {link: front_torso, offset: [0.0, 0.0], color: red}
-green_marker: {link: rear_torso, offset: [0.0, 0.0], color: green}
+# servo: the HK15328D, ServoConfig's defaults (allibot/config/schema.py)
+red_marker: {link: front_torso, color: red}
+green_marker: {link: rear_torso, color: green}
