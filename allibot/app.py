@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -18,14 +19,23 @@ from allibot.config.compose import CONF_DIR
 from allibot.config.preflight import preflight
 from allibot.config.schema import register_configs
 from allibot.config.validate import validate, warnings_for
-from allibot.errors import EXIT_INTERRUPTED, EXIT_USAGE, BackendFault, ConfigError, TrackingError
+from allibot.errors import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    BackendFault,
+    ConfigError,
+    TrackingError,
+    append_traceback,
+    describe,
+    exit_with,
+)
+from allibot.results import LOG_FILE
 
 register_configs()  # also where a launcher unpickles the task in another process (Ray)
 
 
-def fail(message: str) -> None:
-    print(f"allibot: error: {message}", file=sys.stderr)
-    sys.exit(EXIT_USAGE)
+def fail(message: str) -> NoReturn:
+    exit_with("allibot", message)
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
@@ -41,6 +51,10 @@ def run(cfg: DictConfig) -> float | None:
         return dispatch(cfg, run_dir)
     except (BackendFault, TrackingError, ConfigError) as exc:  # the robot, its camera, the store, a value
         fail(str(exc))
+    except Exception as exc:  # a defect: one line here, the traceback in the run's log
+        append_traceback(run_dir / LOG_FILE)
+        print(f"allibot: error: {describe(exc)} (traceback in {run_dir / LOG_FILE})", file=sys.stderr)
+        sys.exit(EXIT_FAILED)
     return None
 
 
@@ -49,7 +63,7 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
         from allibot.evaluate import run_evaluate
 
         try:
-            return run_evaluate(cfg, run_dir)["mean_speed_cm_s"]
+            return run_evaluate(cfg, run_dir).mean_speed_cm_s
         except KeyboardInterrupt:
             print("allibot: interrupted: the robot was stopped; no result written", file=sys.stderr)
             sys.exit(EXIT_INTERRUPTED)
@@ -57,8 +71,8 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
 
     hydra_cfg = HydraConfig.get()
     sweep = hydra_cfg.sweep.dir if hydra_cfg.mode == RunMode.MULTIRUN else None
-    best = run_optimize(cfg, run_dir, sweep=sweep)["best"]
-    return best["speed_cm_s"] if best else None
+    best = run_optimize(cfg, run_dir, sweep=sweep).best
+    return best.speed_cm_s if best else None
 
 
 def main() -> None:
@@ -67,7 +81,17 @@ def main() -> None:
         preflight(sys.argv[1:])
     except ConfigError as exc:
         fail(str(exc))
+    sys.argv += resume_in_place(sys.argv[1:])
     run()
+
+
+def resume_in_place(args: list[str]) -> list[str]:
+    """A resumed run logs into its own folder (``allibot.log``), without a new, empty run dir
+    and without overwriting the ``.hydra/`` record of the command that started it."""
+    resume = next((a.split("=", 1)[1] for a in args if a.startswith("resume=")), None)
+    if resume in (None, "null") or any(a.startswith("hydra.run.dir=") for a in args):
+        return []
+    return [f"hydra.run.dir={Path(resume).resolve()}", "hydra.output_subdir=null"]
 
 
 if __name__ == "__main__":

@@ -23,7 +23,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from allibot.errors import exit_with
 from allibot.vision.calibration import FloorCalibration
+
+TOOL = "allibot.calibrate"
 
 
 def aruco_points(frame: np.ndarray, layout: dict[str, list[float]]) -> tuple[np.ndarray, np.ndarray]:
@@ -46,7 +49,7 @@ def parse_pairs(pairs: list[str]) -> tuple[np.ndarray, np.ndarray]:
             pixels.append([float(v) for v in left.split(",")])
             floor.append([float(v) for v in right.split(",")])
         except ValueError:
-            raise SystemExit(f"allibot.calibrate: error: --points: '{pair}' is not 'u,v=x,y'") from None
+            exit_with(TOOL, f"--points: '{pair}' is not 'u,v=x,y'")
     return np.array(pixels), np.array(floor)
 
 
@@ -55,7 +58,7 @@ def grab(source: str) -> np.ndarray:
     ok, frame = capture.read()
     capture.release()
     if not ok:
-        raise SystemExit(f"allibot.calibrate: error: --camera: no frame from '{source}'")
+        exit_with(TOOL, f"--camera: no frame from '{source}'")
     return frame
 
 
@@ -68,7 +71,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--save-frame", type=Path, help="also save the frame used, to read pixels from")
     args = parser.parse_args(argv)
     if (args.aruco is None) == (args.points is None):
-        raise SystemExit("allibot.calibrate: error: give either --aruco FILE or --points ...")
+        exit_with(TOOL, "give either --aruco FILE or --points ...")
     if args.points:
         pixels, floor = parse_pairs(args.points)
     else:
@@ -79,7 +82,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         calibration = FloorCalibration.from_points(pixels, floor)
     except ValueError as exc:
-        raise SystemExit(f"allibot.calibrate: error: {exc} ({len(pixels)} point(s) found)") from None
+        exit_with(TOOL, f"{exc} ({len(pixels)} point(s) found)")
     calibration.save(args.out)
     error = max(float(np.linalg.norm(calibration.to_floor(p) - f)) for p, f in zip(pixels, floor, strict=True))
     print(f"wrote {args.out} from {len(pixels)} points; largest residual {1000 * error:.1f} mm", file=sys.stderr)

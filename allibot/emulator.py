@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import json
 import os
+import tempfile
 import threading
 import time
 import tty
@@ -33,7 +34,9 @@ import numpy as np
 
 from allibot.backends import ControlCommand
 from allibot.config import compose_config
+from allibot.config.preflight import preflight
 from allibot.control.guidance import saturate
+from allibot.errors import ConfigError, exit_with
 from allibot.experiment import Experiment
 from allibot.gait import SteeringOffsets
 from allibot.gait.anguilliform import AnguilliformGait
@@ -321,10 +324,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--watchdog", type=float, default=0.5, help="seconds without a frame before the safe pose")
     parser.add_argument("--goal", type=float, default=1.0, help="goal distance (m), for the ground truth")
     parser.add_argument("--radius", type=float, default=0.05, help="acceptance radius (m), for the ground truth")
-    parser.add_argument("--calibration", type=Path, default=Path("emulator_calibration.json"))
+    parser.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        help="where to write the camera calibration (default: a temp folder)",
+    )
     args = parser.parse_args(argv)
+    try:
+        preflight(["mode=evaluate", *args.overrides])  # the same one-line check as python -m allibot
+    except ConfigError as exc:
+        exit_with("allibot.emulator", str(exc))
     robot = EmulatedRobot(args.overrides, args.watchdog, args.goal, args.radius)
     camera = CameraServer(robot, args.noise)
+    if args.calibration is None:  # not into the user's working tree; removed when the emulator exits
+        scratch = tempfile.TemporaryDirectory(prefix="allibot-emulator-")
+        args.calibration = Path(scratch.name) / "calibration.json"
     camera.calibration.save(args.calibration)
     http = ThreadingHTTPServer(("127.0.0.1", args.port), camera.handler())
     for target in (

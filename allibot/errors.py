@@ -7,6 +7,11 @@ user sees; every command-line tool maps them to the same exit codes.
 
 from __future__ import annotations
 
+import sys
+import traceback
+from pathlib import Path
+from typing import NoReturn
+
 EXIT_OK = 0
 EXIT_FAILED = 1  # a run stopped on an unexpected error: everything completed is kept and resumable
 EXIT_USAGE = 2  # bad input (config, data, a device that cannot be opened): nothing ran
@@ -27,3 +32,21 @@ class BackendFault(AllibotError, RuntimeError):
 
 class TrackingError(AllibotError):
     """The MLflow tracking store cannot be used (``tracking.uri``)."""
+
+
+def describe(exc: BaseException) -> str:
+    """``Type: first line of the message`` (library messages run to pages)."""
+    first = (str(exc).strip().splitlines() or [""])[0][:300]
+    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
+
+
+def append_traceback(log: Path) -> None:
+    """The exception being handled, in full, at the end of the run's log."""
+    with open(log, "a") as f:
+        f.write(traceback.format_exc())
+
+
+def exit_with(tool: str, message: str, code: int = EXIT_USAGE) -> NoReturn:
+    """The one line every allibot tool ends with on bad input: ``<tool>: error: <message>``."""
+    print(f"{tool}: error: {message}", file=sys.stderr)
+    raise SystemExit(code)

@@ -8,17 +8,16 @@ from omegaconf import DictConfig
 
 from allibot.episode import EpisodeResult
 from allibot.experiment import Experiment
-from allibot.progress import Progress
-from allibot.results import RESULT_FILE, result_header, write_json_atomic
+from allibot.progress import Progress, format_speed
+from allibot.results import RESULT_FILE, EvaluateResult, Header, save_result
 
 
 def describe(result: EpisodeResult) -> str:
-    speed = "-" if result.speed_cm_s is None else f"{result.speed_cm_s:.2f} cm/s"
     detail = f" ({result.reason})" if result.reason else ""
-    return f"{result.status}, {speed}, {result.travel_time_s:.1f} s{detail}"
+    return f"{result.status}, {format_speed(result.speed_cm_s)}, {result.travel_time_s:.1f} s{detail}"
 
 
-def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = None) -> dict:
+def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = None) -> EvaluateResult:
     progress = progress or Progress()
     repeats = int(cfg.optimizer.repeats)
     experiment = Experiment(cfg)
@@ -35,19 +34,19 @@ def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = Non
         point = experiment.evaluate_point(params, repeats, point=0, on_episode=report)
     finally:
         experiment.close()
-    result = {
-        **result_header(cfg),
-        "params": point.params,
-        "speeds_cm_s": point.speeds_cm_s,
-        "mean_speed_cm_s": point.mean_speed_cm_s,
-        "travel_times_s": point.travel_times_s,
-        "reached_goal": point.reached_goal,
-        "statuses": [e.status for e in point.episodes],
-        "reasons": [e.reason for e in point.episodes],
-    }
-    write_json_atomic(run_dir / RESULT_FILE, result)
-    mean = "-" if point.mean_speed_cm_s is None else f"{point.mean_speed_cm_s:.2f} cm/s"
+    result = EvaluateResult(
+        header=Header.from_config(cfg),
+        params=point.params,
+        speeds_cm_s=point.speeds_cm_s,
+        mean_speed_cm_s=point.mean_speed_cm_s,
+        travel_times_s=point.travel_times_s,
+        reached_goal=point.reached_goal,
+        episode_statuses=[e.status for e in point.episodes],
+        reasons=[e.reason for e in point.episodes],
+    )
+    save_result(run_dir / RESULT_FILE, result)
     progress.log(
-        f"mean speed {mean}, reached goal {sum(point.reached_goal)}/{repeats}; wrote {run_dir / RESULT_FILE}"
+        f"mean speed {format_speed(point.mean_speed_cm_s)}, reached goal {sum(point.reached_goal)}/{repeats}; "
+        f"wrote {run_dir / RESULT_FILE}"
     )
     return result

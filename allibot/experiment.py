@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from allibot.backends import Backend, backend_from_config
 from allibot.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
+from allibot.results import PointSummary
 from allibot.robot.geometry import build_geometry
 
 
@@ -59,6 +60,18 @@ class PointResult:
     @property
     def reason(self) -> str:
         return "; ".join(sorted({f"{e.status}: {e.reason}" for e in self.episodes if e.reason}))
+
+    def summary(self) -> PointSummary:
+        """What the record keeps of this point."""
+        return PointSummary(
+            params=self.params,
+            speeds_cm_s=self.speeds_cm_s,
+            mean_speed_cm_s=self.mean_speed_cm_s,
+            sem_cm_s=self.sem_cm_s,
+            travel_times_s=self.travel_times_s,
+            episode_statuses=[e.status for e in self.episodes],
+            reason=self.reason,
+        )
 
 
 def episode_seed(seed: int, point: int, repeat: int) -> int:

@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Mapping
 from typing import TextIO
+
+
+def format_speed(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f} cm/s"
+
+
+def format_params(params: Mapping[str, float]) -> str:
+    return ", ".join(f"{k}={v:.3g}" for k, v in params.items())
 
 
 class Progress:

@@ -10,54 +10,78 @@ logs them to MLflow as a ``report`` run.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
-import sys
 import tempfile
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from omegaconf import OmegaConf
 
-from allibot.tracking.plots import _pyplot
+from allibot.errors import exit_with
+from allibot.progress import format_params
+from allibot.results import CONFIG_FILE, RESULT_FILE, Header, OptimizationResult, RunStatus, load_result
+from allibot.tracking.plots import pyplot
 from allibot.tracking.store import default_uri
 
+TOOL = "allibot.report"
 FIGURES = ("speed_vs_slope.png", "best_so_far.png", "speed_per_terrain.png", "response_slices.png")
 
 
-def load_from_dir(folder: Path) -> list[dict]:
-    results = []
-    for path in sorted(folder.rglob("result.json")):
-        data = json.loads(path.read_text())
-        if data.get("mode") == "optimize" and data.get("status") == "completed":
-            results.append({**data, "_source": str(path.parent)})
-    return results
+@dataclass(frozen=True)
+class Tracked:
+    """A completed optimization's record and where it was found."""
+
+    result: OptimizationResult
+    source: str  # its run directory, or its MLflow run id
+    experiment: str = "allibot"  # the MLflow experiment it was tracked in
+
+    @property
+    def header(self) -> Header:
+        return self.result.header
+
+    @property
+    def best_speed(self) -> float | None:
+        return self.result.best.speed_cm_s if self.result.best else None
+
+    @property
+    def baseline_speed(self) -> float | None:
+        return self.result.baseline.speed_cm_s if self.result.baseline else None
 
 
-def load_from_mlflow(experiment: str, uri: str, sweep: str | None) -> list[dict]:
+def _completed(result) -> bool:
+    return isinstance(result, OptimizationResult) and result.status == RunStatus.COMPLETED
+
+
+def load_from_dir(folder: Path) -> list[Tracked]:
+    found = []
+    for path in sorted(folder.rglob(RESULT_FILE)):
+        result = load_result(path)
+        if _completed(result):
+            config = path.parent / CONFIG_FILE
+            experiment = OmegaConf.load(config).tracking.experiment if config.exists() else "allibot"
+            found.append(Tracked(result, str(path.parent), experiment))
+    return found
+
+
+def load_from_mlflow(experiment: str, uri: str, sweep: str | None) -> list[Tracked]:
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
     exp = client.get_experiment_by_name(experiment)
     if exp is None:
-        raise SystemExit(f"allibot.report: error: no MLflow experiment '{experiment}' in {uri}")
+        exit_with(TOOL, f"no MLflow experiment '{experiment}' in {uri}")
     query = "attributes.status = 'FINISHED'" + (f" and tags.sweep = '{sweep}'" if sweep else "")
-    results = []
+    found = []
     with tempfile.TemporaryDirectory() as tmp:
         for run in client.search_runs([exp.experiment_id], filter_string=query, max_results=5000):
             if "mlflow.parentRunId" in run.data.tags or run.data.tags.get("mode") != "optimize":
                 continue
-            local = client.download_artifacts(run.info.run_id, "result.json", tmp)
-            results.append({**json.loads(Path(local).read_text()), "_source": run.info.run_id})
-    return [r for r in results if r.get("status") == "completed"]
-
-
-def best_speed(result: dict) -> float | None:
-    return (result.get("best") or {}).get("speed_cm_s")
-
-
-def baseline_speed(result: dict) -> float | None:
-    return (result.get("baseline") or {}).get("speed_cm_s")
+            result = load_result(Path(client.download_artifacts(run.info.run_id, RESULT_FILE, tmp)))
+            if _completed(result):
+                found.append(Tracked(result, run.info.run_id, experiment))
+    return found
 
 
 def finish(plt, fig, ax, path: Path) -> None:
@@ -72,17 +96,17 @@ def mean_sd(values: list[float]) -> tuple[float, float]:
     return statistics.mean(values), (statistics.stdev(values) if len(values) > 1 else 0.0)
 
 
-def speed_vs_slope(results: list[dict], out: Path) -> list[str] | None:
-    land = [r for r in results if r["terrain"] == "rough" and r["gait"] == "trot" and best_speed(r)]
+def speed_vs_slope(results: list[Tracked], out: Path) -> list[str] | None:
+    land = [r for r in results if r.header.terrain == "rough" and r.header.gait == "trot" and r.best_speed]
     by_slope = defaultdict(list)
     for r in land:
-        by_slope[r["slope_deg"]].append(r)
+        by_slope[r.header.slope_deg].append(r)
     if len(by_slope) < 2:
         return None
     slopes = sorted(by_slope)
-    best = [mean_sd([best_speed(r) for r in by_slope[s]]) for s in slopes]
-    base = [mean_sd([baseline_speed(r) for r in by_slope[s] if baseline_speed(r)]) for s in slopes]
-    plt = _pyplot()
+    best = [mean_sd([r.best_speed for r in by_slope[s]]) for s in slopes]
+    base = [mean_sd([r.baseline_speed for r in by_slope[s] if r.baseline_speed]) for s in slopes]
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
     ax.errorbar(slopes, [b[0] for b in best], yerr=[b[1] for b in best], marker="o", capsize=3, label="tuned")
     ax.errorbar(
@@ -106,29 +130,23 @@ def speed_vs_slope(results: list[dict], out: Path) -> list[str] | None:
     return [f"## Speed against slope\n\n![]({FIGURES[0]})\n", *rows]
 
 
-def best_so_far_by_budget(results: list[dict], out: Path) -> list[str] | None:
+def best_so_far_by_budget(results: list[Tracked], out: Path) -> list[str] | None:
     by_budget = defaultdict(list)
     for r in results:
-        by_budget[int(r["optimizer"]["max_evaluations"])].append(r)
+        by_budget[int(r.result.optimizer["max_evaluations"])].append(r)
     if not by_budget:
         return None
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
     rows = ["| K_E | K_S | median best (cm/s) | runs |", "|---|---|---|---|"]
     for budget in sorted(by_budget):
-        curves = []
-        for r in by_budget[budget]:
-            best, curve = 0.0, []
-            for t in r["trials"]:
-                if t["status"] == "completed" and t["mean_speed_cm_s"] is not None:
-                    best = max(best, t["mean_speed_cm_s"])
-                curve.append(best)
-            curves.append(curve)
+        curves = [np.array(r.result.best_so_far(), dtype=float) for r in by_budget[budget]]  # None -> nan
         length = min(len(c) for c in curves)
-        median = np.median([c[:length] for c in curves], axis=0)
+        median = np.nanmedian([c[:length] for c in curves], axis=0)
         ax.plot(np.arange(1, length + 1), median, marker=".", label=f"K_E = {budget}")
         rows.append(
-            f"| {budget} | {by_budget[budget][0]['optimizer']['seed_points']} | {median[-1]:.2f} | {len(curves)} |"
+            f"| {budget} | {by_budget[budget][0].result.optimizer['seed_points']} | {median[-1]:.2f} "
+            f"| {len(curves)} |"
         )
     ax.set_xlabel("evaluation")
     ax.set_ylabel("best mean speed so far (cm/s)")
@@ -137,18 +155,18 @@ def best_so_far_by_budget(results: list[dict], out: Path) -> list[str] | None:
     return [f"## Best so far, per budget K_E\n\n![]({FIGURES[1]})\n", *rows]
 
 
-def speed_per_terrain(results: list[dict], out: Path) -> list[str] | None:
+def speed_per_terrain(results: list[Tracked], out: Path) -> list[str] | None:
     cases = defaultdict(list)
     for r in results:
-        if best_speed(r):
-            cases[(r["terrain"], r["slope_deg"], r["gait"])].append(r)
+        if r.best_speed:
+            cases[(r.header.terrain, r.header.slope_deg, r.header.gait)].append(r)
     if not cases:
         return None
     keys = sorted(cases)
     labels = [f"{t} {s:+g}°" if t != "water" else "water" for t, s, _ in keys]
-    best = [mean_sd([best_speed(r) for r in cases[k]]) for k in keys]
-    base = [mean_sd([baseline_speed(r) for r in cases[k] if baseline_speed(r)]) for k in keys]
-    plt = _pyplot()
+    best = [mean_sd([r.best_speed for r in cases[k]]) for k in keys]
+    base = [mean_sd([r.baseline_speed for r in cases[k] if r.baseline_speed]) for k in keys]
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
     x = np.arange(len(keys))
     ax.bar(x - 0.2, [b[0] for b in base], 0.4, yerr=[b[1] for b in base], label="baseline", capsize=3)
@@ -169,14 +187,14 @@ def speed_per_terrain(results: list[dict], out: Path) -> list[str] | None:
     return [f"## Speed per terrain\n\n![]({FIGURES[2]})\n", *rows]
 
 
-def response_slices(results: list[dict], out: Path) -> list[str] | None:
+def response_slices(results: list[Tracked], out: Path) -> list[str] | None:
     """A GP (as the optimizer fits one) on the best run's trials, sliced through its best point."""
-    runs = [r for r in results if best_speed(r)]
+    runs = [r for r in results if r.best_speed]
     if not runs:
         return None
-    run = max(runs, key=best_speed)
-    names = list(run["search_space"])
-    done = [t for t in run["trials"] if t["status"] == "completed" and t["mean_speed_cm_s"] is not None]
+    run = max(runs, key=lambda r: r.best_speed)
+    names = list(run.result.search_space)
+    done = run.result.completed_trials()
     if len(done) < 3:
         return None
     import torch
@@ -185,15 +203,15 @@ def response_slices(results: list[dict], out: Path) -> list[str] | None:
     from botorch.models.transforms import Normalize, Standardize
     from gpytorch.mlls import ExactMarginalLogLikelihood
 
-    bounds = torch.tensor([run["search_space"][n] for n in names], dtype=torch.float64).T
-    x = torch.tensor([[t["params"][n] for n in names] for t in done], dtype=torch.float64)
-    y = torch.tensor([[t["mean_speed_cm_s"]] for t in done], dtype=torch.float64)
+    bounds = torch.tensor([run.result.search_space[n] for n in names], dtype=torch.float64).T
+    x = torch.tensor([[t.params[n] for n in names] for t in done], dtype=torch.float64)
+    y = torch.tensor([[t.mean_speed_cm_s] for t in done], dtype=torch.float64)
     model = SingleTaskGP(
         x, y, input_transform=Normalize(len(names), bounds=bounds), outcome_transform=Standardize(1)
     )
     fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
-    best = torch.tensor([run["best"]["params"][n] for n in names], dtype=torch.float64)
-    plt = _pyplot()
+    best = torch.tensor([run.result.best.params[n] for n in names], dtype=torch.float64)
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(names), figsize=(3 * len(names), 3), dpi=110, squeeze=False)
     for i, (name, ax) in enumerate(zip(names, axes[0], strict=True)):
         grid = torch.linspace(float(bounds[0, i]), float(bounds[1, i]), 60, dtype=torch.float64)
@@ -210,20 +228,21 @@ def response_slices(results: list[dict], out: Path) -> list[str] | None:
         if i == 0:
             ax.set_ylabel("speed (cm/s)")
     fig.suptitle(
-        f"GP slices through the best point ({run['terrain']} {run['slope_deg']:+g}°, {run['gait']})", fontsize=9
+        f"GP slices through the best point ({run.header.terrain} {run.header.slope_deg:+g}°, {run.header.gait})",
+        fontsize=9,
     )
     fig.tight_layout()
     fig.savefig(out / FIGURES[3])
     plt.close(fig)
-    params = ", ".join(f"{n}={run['best']['params'][n]:.3g}" for n in names)
+    params = format_params({n: run.result.best.params[n] for n in names})
     return [
         f"## Response of the best run\n\n![]({FIGURES[3]})\n",
-        f"Best {best_speed(run):.2f} cm/s at {params} ({run['_source']}); "
+        f"Best {run.best_speed:.2f} cm/s at {params} ({run.source}); "
         f"mean ± 2σ of a GP fitted to its {len(done)} completed trials, observations as dots.",
     ]
 
 
-def write_report(results: list[dict], out: Path, title: str) -> Path:
+def write_report(results: list[Tracked], out: Path, title: str) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     sections = [f"# allibot report: {title}\n", f"{len(results)} completed optimization(s).\n"]
     for make in (speed_vs_slope, best_so_far_by_budget, speed_per_terrain, response_slices):
@@ -268,12 +287,11 @@ def main(argv: list[str] | None = None) -> None:
         results, sweep = load_from_mlflow(args.source, uri, args.sweep), args.sweep
         out = args.out or Path("outputs") / "reports" / args.source
     if not results:
-        print(f"allibot.report: error: no completed optimization found in '{args.source}'", file=sys.stderr)
-        raise SystemExit(2)
+        exit_with(TOOL, f"no completed optimization found in '{args.source}'")
     page = write_report(results, out, args.source)
     print(f"wrote {page} ({len(results)} optimizations)")
     if not args.no_mlflow:
-        experiment = results[0].get("tracking_experiment", "allibot")
+        experiment = results[0].experiment
         print(f"logged to MLflow run {log_report(out, uri, experiment, sweep)} ({uri})")
 
 

@@ -1,17 +1,205 @@
-"""``result.json`` (the DESIGN.md contract) and crash-safe writes."""
+"""``result.json``, typed: the record every run writes (docs/results.md is its contract).
+
+One dataclass per thing the file holds (a measured point, a trial, the baseline, the
+best, an optimization, an evaluation), enums for the statuses, and one serializer and
+loader. Every reader and writer goes through these; the JSON keys are the ones users,
+scripts and the report already read, so a record written by earlier versions loads.
+Writes are crash-safe: temporary file, fsync, rename.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from dataclasses import asdict, dataclass, field, fields
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
 RESULT_FILE = "result.json"
+CONFIG_FILE = "config.yaml"  # the run's own resolved config, what resume runs with
 LOG_FILE = "allibot.log"  # the run's log: tracebacks and library chatter, beside the record
+
+
+class TrialStatus(StrEnum):
+    RUNNING = "running"  # written before the first run starts
+    COMPLETED = "completed"
+    FAILED = "failed"  # every run failed: spends an evaluation, no speed
+    ABANDONED = "abandoned"  # interrupted (Ctrl-C, kill, error): never measured, replaced
+
+
+class RunStatus(StrEnum):
+    RUNNING = "running"
+    COMPLETED = "completed"
+    INTERRUPTED = "interrupted"  # Ctrl-C
+    FAILED = "failed"  # stopped on an unexpected error; resumable
+
+
+@dataclass
+class Header:
+    """The fields every result.json starts with."""
+
+    mode: str
+    backend: str
+    terrain: str
+    slope_deg: float
+    gait: str
+    seed: int
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig) -> Header:
+        return cls(cfg.mode, cfg.backend.name, cfg.terrain.name, float(cfg.slope), cfg.gait.name, int(cfg.seed))
+
+
+@dataclass
+class PointSummary:
+    """The runs of one parameter point, as measured."""
+
+    params: dict[str, float]
+    speeds_cm_s: list[float | None] = field(default_factory=list)
+    mean_speed_cm_s: float | None = None
+    sem_cm_s: float | None = None
+    travel_times_s: list[float] = field(default_factory=list)
+    episode_statuses: list[str] = field(default_factory=list)
+    reason: str = ""
+
+    @property
+    def reached(self) -> int:
+        """How many of the runs reached the goal."""
+        return self.episode_statuses.count("reached")
+
+    def measured(self) -> PointSummary:
+        """Only the measurement (what a trial or the baseline adds around it stripped)."""
+        return PointSummary(**{f.name: getattr(self, f.name) for f in fields(PointSummary)})
+
+
+@dataclass
+class Trial(PointSummary):
+    index: int = -1  # the Ax trial index; also names the trial's trajectory file
+    status: TrialStatus = TrialStatus.RUNNING
+    generator: str = ""  # Sobol | GP | Random
+    mlflow_run_id: str | None = None
+
+
+@dataclass
+class Baseline(PointSummary):
+    status: TrialStatus = TrialStatus.COMPLETED
+    mlflow_run_id: str | None = None
+
+    @property
+    def speed_cm_s(self) -> float | None:
+        return self.mean_speed_cm_s
+
+
+@dataclass
+class Best:
+    index: int
+    params: dict[str, float]
+    speed_cm_s: float
+    sem_cm_s: float | None
+
+
+@dataclass
+class OptimizationResult:
+    header: Header
+    status: RunStatus = RunStatus.RUNNING
+    optimizer: dict[str, Any] = field(default_factory=dict)  # the resolved optimizer settings
+    search_space: dict[str, list[float]] = field(default_factory=dict)
+    baseline: Baseline | None = None
+    baseline_mlflow_run_id: str | None = None  # set before the baseline's runs start
+    best: Best | None = None
+    improvement_factor: float | None = None
+    trials: list[Trial] = field(default_factory=list)
+    mlflow_run_id: str | None = None
+
+    def completed_trials(self) -> list[Trial]:
+        return [t for t in self.trials if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None]
+
+    def best_so_far(self) -> list[float | None]:
+        """Best completed mean speed after each trial, in trial order (None before the first)."""
+        best, out = None, []
+        for t in self.trials:
+            if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None:
+                best = t.mean_speed_cm_s if best is None else max(best, t.mean_speed_cm_s)
+            out.append(best)
+        return out
+
+
+@dataclass
+class EvaluateResult:
+    header: Header
+    params: dict[str, float]
+    speeds_cm_s: list[float | None]
+    mean_speed_cm_s: float | None
+    travel_times_s: list[float]
+    reached_goal: list[bool]
+    episode_statuses: list[str]
+    reasons: list[str]
+
+
+Result = OptimizationResult | EvaluateResult
+_LEGACY_KEYS = {"statuses": "episode_statuses"}  # evaluate's spelling before the record was typed
+
+
+def to_json(result: Result) -> dict[str, Any]:
+    data = asdict(result)
+    return {**data.pop("header"), **data}
+
+
+def _build(cls: type, data: dict[str, Any]) -> Any:
+    """A dataclass from its JSON dict: unknown keys ignored, missing ones defaulted."""
+    names = {f.name for f in fields(cls)}
+    return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def from_json(data: dict[str, Any]) -> Result:
+    data = {_LEGACY_KEYS.get(k, k): v for k, v in data.items()}
+    header = _build(Header, data)
+    body = {k: v for k, v in data.items() if k not in {f.name for f in fields(Header)}}
+    if header.mode == "evaluate":
+        return _build(EvaluateResult, {**body, "header": header})
+    trials = [_build(Trial, {**t, "status": TrialStatus(t["status"])}) for t in body.get("trials", [])]
+    baseline = body.get("baseline")
+    if baseline is not None:
+        baseline = _build(Baseline, {**baseline, "status": TrialStatus(baseline.get("status", "completed"))})
+    best = _build(Best, body["best"]) if body.get("best") else None
+    return _build(
+        OptimizationResult,
+        {
+            **body,
+            "header": header,
+            "status": RunStatus(body.get("status", RunStatus.RUNNING)),
+            "trials": trials,
+            "baseline": baseline,
+            "best": best,
+        },
+    )
+
+
+def _with_speed(data: dict[str, Any]) -> dict[str, Any]:
+    """The baseline also says ``speed_cm_s`` (the contract's name for its mean)."""
+    if data.get("baseline") is not None:
+        data["baseline"]["speed_cm_s"] = data["baseline"]["mean_speed_cm_s"]
+    return data
+
+
+def save_result(path: Path, result: Result) -> None:
+    write_json_atomic(path, _with_speed(to_json(result)))
+
+
+def load_result(path: Path) -> Result:
+    return from_json(json.loads(Path(path).read_text()))
+
+
+def read_mode(run_dir: Path) -> str | None:
+    """The ``mode`` of the record in ``run_dir``, or None when there is no readable record."""
+    try:
+        return json.loads((Path(run_dir) / RESULT_FILE).read_text()).get("mode")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def write_json_atomic(path: Path, payload: Any) -> None:
@@ -28,15 +216,3 @@ def write_json_atomic(path: Path, payload: Any) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-
-
-def result_header(cfg: DictConfig) -> dict[str, Any]:
-    """The fields every result.json starts with."""
-    return {
-        "mode": cfg.mode,
-        "backend": cfg.backend.name,
-        "terrain": cfg.terrain.name,
-        "slope_deg": float(cfg.slope),
-        "gait": cfg.gait.name,
-        "seed": int(cfg.seed),
-    }

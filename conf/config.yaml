@@ -9,6 +9,7 @@ defaults:
   - optimizer: ei_plus
   - _self_
   - experiment: null    # a study preset from conf/experiment/ (experiment=slope_study ...)
+  - override hydra/job_logging: allibot   # library chatter to <run dir>/allibot.log, not the terminal
 
 mode: optimize        # optimize | evaluate
 seed: 0

@@ -37,16 +37,17 @@ FAULTS = {
 
 
 def with_fault(backend, fault, after_s: float = 1.0):
-    """Fault injection at the physics state, once ``after_s`` seconds into the run."""
-    advance, elapsed = backend._advance, [0.0]
+    """Fault injection at the physics state, once ``after_s`` seconds into the run (around the
+    public ``advance`` the episode calls every control period)."""
+    advance, elapsed = backend.advance, [0.0]
 
-    def faulty(duration, setpoint):
+    def faulty(duration):
         elapsed[0] += duration
         if elapsed[0] > after_s:
             fault(backend)
-        return advance(duration, setpoint)
+        return advance(duration)
 
-    backend._advance = faulty
+    backend.advance = faulty
     return backend
 
 

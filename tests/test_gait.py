@@ -1,4 +1,4 @@
-"""The gait curves of thesis 5.3 as DESIGN.md reads them: continuity, period, bounds, pairing, signs."""
+"""The gait curves of thesis 5.3 as docs/design.md reads them: continuity, period, bounds, pairing, signs."""
 
 from __future__ import annotations
 
@@ -117,3 +117,39 @@ def test_anguilliform_tucks_legs_and_sends_a_wave_head_to_tail():
     peaks = ts[np.argmax(body, axis=0)]
     delays = np.diff(peaks) % params["T"]  # each joint peaks a quarter period after the one in front
     np.testing.assert_allclose(delays, params["phase_lag"] * params["T"], atol=2e-3)
+
+
+# Golden values of eqs. 4-6 as docs/design.md (3.3-3.4) reads them, worked by hand at
+# instants inside each segment (T = 4 s, A_H = 25°, A_K = 20°, A_B = 20°). The cycloid at
+# τ = 1/4 and 3/4 is τ ∓ 1/(2π): a smoothstep (0.15625, 0.84375) or a linear ramp (0.25,
+# 0.75) differ from it by more than the tolerance, so a wrong transition profile fails.
+GOLDEN_PARAMS = {"A_H": 25.0, "A_K": 20.0, "A_B": 20.0, "T": 4.0, "phase_lag": 0.1, "body_phase": 0.0}
+S_QUARTER = 0.25 - 1 / (2 * math.pi)  # s(1/4) = 0.0908451
+S_THREE_QUARTERS = 0.75 + 1 / (2 * math.pi)  # s(3/4) = 0.9091549
+GOLDEN = [
+    # (t in s, hip 1 in deg, knee 1 in deg): T/6 segments start at 0, 2/3 (T/6 = 0.6667 s)
+    (4 / 24, 25 * (2 * S_QUARTER - 1), 0.0),  # hip rise at τ = 1/4; knee down
+    (3 * 4 / 24, 25 * (2 * S_THREE_QUARTERS - 1), 0.0),  # hip rise at τ = 3/4
+    (0.8, 25.0, 0.0),  # hip held at +A_H, knee still down (until T/4 = 1 s)
+    (1.0 + 4 / 24, 25.0, 20 * S_QUARTER),  # knee lift [T/4, 5T/12) at τ = 1/4
+    (1.0 + 3 * 4 / 24, 25.0, 20 * S_THREE_QUARTERS),  # knee lift at τ = 3/4
+    (2.0 + 4 / 24, 25 * (2 * (1 - S_QUARTER) - 1), 20.0),  # hip fall [T/2, 2T/3) at τ = 1/4; knee up
+    (3.0 + 3 * 4 / 24, -25.0, 20 * (1 - S_THREE_QUARTERS)),  # knee lowering [3T/4, 11T/12) at τ = 3/4
+    (3.9, -25.0, 0.0),  # both home in the last segment
+]
+
+
+@pytest.mark.parametrize("t, hip_1, knee_1", GOLDEN)
+def test_trot_matches_golden_values_of_eqs_4_and_6(t, hip_1, knee_1):
+    targets = TrotGait().targets(t, GOLDEN_PARAMS, NONE)
+    # Leg 1 as computed; hips 3, 4 mirror 1, 2; knees 2, 3 are the complement, right knees negative.
+    assert targets.hip == pytest.approx([hip_1, hip_1, -hip_1, -hip_1], abs=1e-9)
+    lift = knee_1 / 20.0
+    assert targets.knee == pytest.approx([knee_1, -20 * (1 - lift), 20 * (1 - lift), -knee_1], abs=1e-9)
+
+
+@pytest.mark.parametrize("t", [0.3, 1.7, 3.1])
+def test_body_wave_matches_golden_values_of_eq_5(t):
+    # θ_Bi = A_B sin(2πt/T + 2πΔφ(i − 1)), i = 1..4, with Δφ = 0.1 and no body phase.
+    expected = [20 * math.sin(2 * math.pi * t / 4 + 2 * math.pi * 0.1 * i) for i in range(4)]
+    assert TrotGait().targets(t, GOLDEN_PARAMS, NONE).body == pytest.approx(expected, abs=1e-9)

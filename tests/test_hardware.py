@@ -109,7 +109,7 @@ def test_a_fault_fails_that_run_with_its_reason_and_the_next_run_completes(
     out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=2"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads((tmp_path / "run" / "result.json").read_text())
-    assert result["statuses"] == ["failed", "reached"], result["reasons"]
+    assert result["episode_statuses"] == ["failed", "reached"], result["reasons"]
     assert reason in result["reasons"][0]
     assert result["speeds_cm_s"][0] is None and result["speeds_cm_s"][1] > 0
 
@@ -118,7 +118,7 @@ def test_corrupted_bytes_are_dropped_and_the_run_still_reaches_the_goal(emulator
     fault_when_running(emulator, "corrupt", 0.8)
     out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert json.loads((tmp_path / "run" / "result.json").read_text())["statuses"] == ["reached"]
+    assert json.loads((tmp_path / "run" / "result.json").read_text())["episode_statuses"] == ["reached"]
 
 
 def test_ctrl_c_sends_estop_first(emulator, tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 import mujoco
@@ -11,6 +12,11 @@ from allibot.backends.base import SETTLE_S, Observation, SimulatorBackend
 from allibot.backends.config import MujocoBackendConfig, TerrainConfig
 from allibot.backends.mujoco_model import build_spec
 from allibot.robot.geometry import JOINT_NAMES
+
+logger = logging.getLogger(__name__)
+# MuJoCo's own warnings (an unstable step) go to the run's log, not to MUJOCO_LOG.TXT in the
+# working folder; the episode reports the failed run itself.
+mujoco.set_mju_user_warning(lambda message: logger.info("MuJoCo: %s", message))
 
 DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,

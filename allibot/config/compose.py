@@ -1,18 +1,48 @@
-"""Compose the experiment config outside ``@hydra.main`` (pre-flight checks, tests, tools)."""
+"""Compose the experiment config outside ``@hydra.main`` (pre-flight checks, resume, tests, tools)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
-from omegaconf import DictConfig
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from allibot.config.schema import register_configs
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+GROUPS = ("robot", "terrain", "gait", "backend", "optimizer")  # the groups whose option a saved config names
 
 
 def compose_config(overrides: list[str] | None = None) -> DictConfig:
     register_configs()
+    if GlobalHydra.instance().is_initialized():  # inside the running app: compose on its search path
+        return compose(config_name="config", overrides=list(overrides or []))
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name="allibot"):
         return compose(config_name="config", overrides=list(overrides or []))
+
+
+def load_saved_config(path: Path) -> DictConfig:
+    """A run's saved ``config.yaml``, typed again: composed with the group options it names, its values on top.
+
+    The saved file is plain YAML; the run needs the typed schema behind every group. Keys
+    that an older version saved and the schema no longer has are dropped.
+    """
+    saved = OmegaConf.load(path)
+    choices = [f"{g}={saved[g].name}" for g in GROUPS if g in saved and "name" in saved[g]]
+    typed = compose_config(choices)
+    _merge_known(typed, saved)
+    return typed
+
+
+def _merge_known(typed: DictConfig, saved: DictConfig) -> None:
+    for key, value in saved.items():
+        if key not in typed:
+            continue
+        node = typed[key]
+        if isinstance(value, DictConfig) and isinstance(node, DictConfig) and OmegaConf.get_type(node) is not dict:
+            _merge_known(node, value)  # a dataclass: field by field
+        elif isinstance(node, ListConfig):
+            typed[key] = OmegaConf.merge(node, value)  # the saved list, its items typed (robot.links)
+        else:
+            typed[key] = value  # a value, or a free-form mapping replaced whole (gait.search_space)

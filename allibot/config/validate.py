@@ -5,6 +5,7 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from allibot.errors import ConfigError
+from allibot.results import read_mode
 
 MODES = ("optimize", "evaluate")
 MAX_SLOPE_DEG = 15.0
@@ -146,13 +147,9 @@ def _validate_robot(robot: DictConfig) -> None:
 def _validate_resume(cfg: DictConfig) -> None:
     if cfg.resume is None:
         return
-    from pathlib import Path
-
-    from allibot.optim.record import RunRecord
-
     _require(cfg.mode == "optimize", f"resume: only an optimization can be resumed, not mode={cfg.mode}")
     _require(
-        RunRecord.exists(Path(cfg.resume)),
+        read_mode(cfg.resume) == "optimize",
         f"resume: '{cfg.resume}' holds no optimization run (no result.json with mode optimize)",
     )
 

@@ -1,4 +1,4 @@
-"""Line-of-sight guidance and PD steering (thesis 5.5-5.6, as DESIGN.md reads it).
+"""Line-of-sight guidance and PD steering (thesis 5.5-5.6, as docs/design.md (3.6) reads it).
 
 Heading θ̄ from the green (rear) to the red (front) marker, bearing φ from the marker
 centroid to the goal, error e = wrap(φ − θ̄): positive when the goal lies to the left

@@ -9,9 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 N_BODY = 4  # body yaw joints, head to tail: head, torso, tail 2, tail 1
-N_LEGS = 4  # 1 front-left, 2 front-right, 3 rear-left, 4 rear-right
-LEFT_LEGS = (0, 2)  # zero-based indices of legs 1 and 3
-SIDE_SIGN = np.array([1.0, -1.0, 1.0, -1.0])  # knee lift sign: left knees positive, right negative
+# Knee lift sign per leg (1 front-left, 2 front-right, 3 rear-left, 4 rear-right): left knees positive.
+SIDE_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
 
 
 @dataclass(frozen=True)

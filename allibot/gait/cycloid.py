@@ -1,4 +1,4 @@
-"""The normalised cycloidal transition of thesis 5.3, read as DESIGN.md fixes the misprints."""
+"""The normalised cycloidal transition of thesis 5.3, read as docs/design.md (3.3) fixes the misprints."""
 
 from __future__ import annotations
 

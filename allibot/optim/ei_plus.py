@@ -24,6 +24,8 @@ from ax.generators.torch.botorch_modular.acquisition import Acquisition
 from ax.storage.botorch_modular_registry import register_acquisition
 from botorch.models.model import Model
 
+from allibot.optim.ax_private import acquisition_model, acquisition_on
+
 logger = logging.getLogger(__name__)
 
 MAX_RETRIES = 5
@@ -65,20 +67,15 @@ class ExpectedImprovementPlus(Acquisition):
     def optimize(self, n: int, search_space_digest: Any, **kwargs: Any):
         ratio = float(self.options.get("exploration_ratio", 0.5))
         candidates, values, weights = super().optimize(n, search_space_digest, **kwargs)
-        base_model = self._model
-        acqf_class, acqf_options = self.botorch_acqf_classes_with_options[0]
+        base_model = acquisition_model(self)
         n_observed = 0 if self.X_observed is None else int(self.X_observed.shape[0])
         factor = float(max(n_observed, 2))
         self.retries = 0
-        try:
-            while self.retries < MAX_RETRIES and over_exploiting(base_model, candidates, ratio):
-                self.retries += 1
-                self._model = with_inflated_signal_variance(base_model, factor)
-                self.acqf = self._construct_botorch_acquisition(acqf_class, acqf_options, self._model)
+        while self.retries < MAX_RETRIES and over_exploiting(base_model, candidates, ratio):
+            self.retries += 1
+            with acquisition_on(self, with_inflated_signal_variance(base_model, factor)):
                 candidates, values, weights = super().optimize(n, search_space_digest, **kwargs)
-                factor *= RETRY_FACTOR
-        finally:
-            self._model = base_model
+            factor *= RETRY_FACTOR
         if self.retries:
             logger.info("EI-plus: over-exploiting point re-chosen %d time(s)", self.retries)
         return candidates, values, weights

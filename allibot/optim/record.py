@@ -1,4 +1,4 @@
-"""The optimization's record: ``result.json`` (DESIGN.md's contract), saved after every trial.
+"""The optimization's bookkeeping on its typed record (``result.json``), saved after every change.
 
 It is the source of truth for resuming: the Ax experiment is rebuilt from it, so a run
 killed at any instant loses no completed trial and repeats none. A trial is written as
@@ -7,138 +7,97 @@ killed at any instant loses no completed trial and repeats none. A trial is writ
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from allibot.experiment import PointResult
-from allibot.results import RESULT_FILE, write_json_atomic
-
-COMPLETED, FAILED, ABANDONED, RUNNING = "completed", "failed", "abandoned", "running"
-
-
-def point_summary(point: PointResult) -> dict[str, Any]:
-    return {
-        "reason": point.reason,
-        "params": point.params,
-        "speeds_cm_s": point.speeds_cm_s,
-        "mean_speed_cm_s": point.mean_speed_cm_s,
-        "sem_cm_s": point.sem_cm_s,
-        "travel_times_s": point.travel_times_s,
-        "episode_statuses": [e.status for e in point.episodes],
-    }
+from allibot.results import (
+    RESULT_FILE,
+    Baseline,
+    Best,
+    Header,
+    OptimizationResult,
+    PointSummary,
+    RunStatus,
+    Trial,
+    TrialStatus,
+    load_result,
+    save_result,
+)
 
 
 @dataclass
 class RunRecord:
     run_dir: Path
-    data: dict[str, Any] = field(default_factory=dict)
+    result: OptimizationResult
 
     @property
     def path(self) -> Path:
         return self.run_dir / RESULT_FILE
 
-    @staticmethod
-    def exists(run_dir: Path) -> bool:
-        try:
-            return json.loads((Path(run_dir) / RESULT_FILE).read_text()).get("mode") == "optimize"
-        except (OSError, ValueError, AttributeError):
-            return False
-
     @classmethod
-    def start(cls, run_dir: Path, header: dict[str, Any], settings: dict[str, Any]) -> RunRecord:
-        data = {
-            **header,
-            "status": RUNNING,
-            **settings,
-            "baseline": None,
-            "best": None,
-            "improvement_factor": None,
-            "trials": [],
-            "mlflow_run_id": None,
-        }
-        return cls(Path(run_dir), data)
+    def start(cls, run_dir: Path, header: Header, optimizer: dict[str, Any], search_space: dict) -> RunRecord:
+        return cls(Path(run_dir), OptimizationResult(header, optimizer=optimizer, search_space=search_space))
 
     @classmethod
     def load(cls, run_dir: Path) -> RunRecord:
-        return cls(Path(run_dir), json.loads((Path(run_dir) / RESULT_FILE).read_text()))
+        result = load_result(Path(run_dir) / RESULT_FILE)
+        assert isinstance(result, OptimizationResult)
+        return cls(Path(run_dir), result)
 
     def save(self) -> None:
-        write_json_atomic(self.path, self.data)
+        save_result(self.path, self.result)
 
     # Trials ---------------------------------------------------------------------------
     @property
-    def trials(self) -> list[dict[str, Any]]:
-        return self.data["trials"]
+    def trials(self) -> list[Trial]:
+        return self.result.trials
 
     def used_budget(self) -> int:
         """Evaluations spent: completed and failed trials (abandoned ones are run again)."""
-        return sum(t["status"] in (COMPLETED, FAILED) for t in self.trials)
+        return sum(t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED) for t in self.trials)
 
-    def abandon_interrupted(self, reason: str) -> list[dict[str, Any]]:
+    def abandon_interrupted(self, reason: str) -> list[Trial]:
         """Turn trials left ``running`` by a crash into ``abandoned``; returns them."""
-        left = [t for t in self.trials if t["status"] == RUNNING]
+        left = [t for t in self.trials if t.status == TrialStatus.RUNNING]
         for trial in left:
-            trial["status"], trial["reason"] = ABANDONED, reason
+            trial.status, trial.reason = TrialStatus.ABANDONED, reason
         return left
 
-    def finished_points(self) -> list[dict[str, Any]]:
+    def finished_points(self) -> list[Baseline | Trial]:
         """Baseline and trials that have their result: what MLflow must show as closed."""
-        baseline = [self.data["baseline"]] if self.data.get("baseline") else []
-        return baseline + [t for t in self.trials if t["status"] in (COMPLETED, FAILED)]
+        baseline = [self.result.baseline] if self.result.baseline else []
+        return baseline + [t for t in self.trials if t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)]
 
-    def begin_trial(self, index: int, params: dict[str, float], generator: str, run_id: str | None) -> dict:
-        trial = {
-            "index": index,
-            "params": params,
-            "speeds_cm_s": [],
-            "mean_speed_cm_s": None,
-            "sem_cm_s": None,
-            "travel_times_s": [],
-            "status": RUNNING,
-            "reason": "",
-            "generator": generator,
-            "mlflow_run_id": run_id,
-        }
+    def begin_trial(self, index: int, params: dict[str, float], generator: str, run_id: str | None) -> Trial:
+        trial = Trial(params=params, index=index, generator=generator, mlflow_run_id=run_id)
         self.trials.append(trial)
         self.save()
         return trial
 
-    def finish_trial(self, trial: dict, point: PointResult) -> None:
-        trial.update(point_summary(point))
-        trial["status"] = FAILED if point.failed else COMPLETED
+    def finish_trial(self, trial: Trial, point: PointSummary) -> None:
+        for name, value in vars(point).items():
+            setattr(trial, name, value)
+        trial.status = TrialStatus.COMPLETED if point.mean_speed_cm_s is not None else TrialStatus.FAILED
         self._update_best()
         self.save()
 
-    def set_baseline(self, point: PointResult, run_id: str | None) -> None:
-        summary = point_summary(point)
-        summary["speed_cm_s"] = summary["mean_speed_cm_s"]
-        summary["status"] = FAILED if point.failed else COMPLETED
-        summary["mlflow_run_id"] = run_id
-        self.data["baseline"] = summary
+    def set_baseline(self, point: PointSummary, run_id: str | None) -> Baseline:
+        status = TrialStatus.COMPLETED if point.mean_speed_cm_s is not None else TrialStatus.FAILED
+        self.result.baseline = Baseline(**vars(point), status=status, mlflow_run_id=run_id)
         self._update_best()
+        self.save()
+        return self.result.baseline
+
+    def set_status(self, status: RunStatus) -> None:
+        self.result.status = status
         self.save()
 
     def _update_best(self) -> None:
-        done = [t for t in self.trials if t["status"] == COMPLETED and t["mean_speed_cm_s"] is not None]
+        done = self.result.completed_trials()
         if not done:
             return
-        best = max(done, key=lambda t: t["mean_speed_cm_s"])
-        self.data["best"] = {
-            "index": best["index"],
-            "params": best["params"],
-            "speed_cm_s": best["mean_speed_cm_s"],
-            "sem_cm_s": best["sem_cm_s"],
-        }
-        baseline = (self.data.get("baseline") or {}).get("speed_cm_s")
-        self.data["improvement_factor"] = best["mean_speed_cm_s"] / baseline if baseline else None
-
-    def best_so_far(self) -> list[float | None]:
-        """Best completed mean speed after each trial, in trial order."""
-        best, out = None, []
-        for t in self.trials:
-            if t["status"] == COMPLETED and t["mean_speed_cm_s"] is not None:
-                best = t["mean_speed_cm_s"] if best is None else max(best, t["mean_speed_cm_s"])
-            out.append(best)
-        return out
+        best = max(done, key=lambda t: t.mean_speed_cm_s)
+        self.result.best = Best(best.index, best.params, best.mean_speed_cm_s, best.sem_cm_s)
+        baseline = self.result.baseline.speed_cm_s if self.result.baseline else None
+        self.result.improvement_factor = best.mean_speed_cm_s / baseline if baseline else None

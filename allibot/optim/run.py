@@ -4,33 +4,41 @@ Baseline first (the hand-tuned ``gait.params``, same repeats, attached to the ex
 so it informs the surrogate, outside K_E), then K_E evaluations: K_S Sobol seed points
 and the GP with K_A. After every trial ``result.json`` and the Ax experiment are written
 atomically and the trial's MLflow child run is closed. ``resume=<run dir>`` continues
-from the record; Ctrl-C abandons the running trial, saves, and says how to resume.
+from the record; Ctrl-C abandons the running trial, saves, and says how to resume; an
+unexpected error does the same in one line, with the traceback in the run's log.
 """
 
 from __future__ import annotations
 
 import subprocess
-import traceback
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from allibot.config.compose import CONF_DIR
+from allibot.config.compose import CONF_DIR, load_saved_config
 from allibot.config.validate import validate
-from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED
+from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
 from allibot.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.interrupts import DeferredInterrupts
-from allibot.optim.record import ABANDONED, COMPLETED, RunRecord
-from allibot.progress import Progress
-from allibot.results import LOG_FILE, result_header
+from allibot.optim.record import RunRecord
+from allibot.progress import Progress, format_params, format_speed
+from allibot.results import (
+    CONFIG_FILE,
+    LOG_FILE,
+    Baseline,
+    Header,
+    OptimizationResult,
+    RunStatus,
+    Trial,
+    TrialStatus,
+)
 from allibot.tracking.mlflow_tracker import MlflowTracker
 from allibot.tracking.plots import convergence_plot, trajectory_plot
 from allibot.tracking.store import resolve_uri
 
-CONFIG_FILE = "config.yaml"
 TRAJECTORY_DIR = "trajectories"
 
 
@@ -44,20 +52,12 @@ def git_commit() -> str:
         return "unknown"
 
 
-def fmt(params: dict[str, float]) -> str:
-    return ", ".join(f"{k}={v:.3g}" for k, v in params.items())
-
-
-def speed(value: float | None) -> str:
-    return "-" if value is None else f"{value:.2f} cm/s"
-
-
 class Optimization:
     def __init__(self, cfg: DictConfig, run_dir: Path, progress: Progress, sweep: str | None) -> None:
         self.resumed = cfg.resume is not None
         if self.resumed:
             run_dir = Path(cfg.resume).resolve()
-            cfg = OmegaConf.load(run_dir / CONFIG_FILE)
+            cfg = load_saved_config(run_dir / CONFIG_FILE)
             validate(cfg)
         # The store first: a tracking.uri that cannot be used stops here, before any file is written.
         self.tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
@@ -66,34 +66,39 @@ class Optimization:
         else:
             run_dir.mkdir(parents=True, exist_ok=True)
             (run_dir / CONFIG_FILE).write_text(OmegaConf.to_yaml(cfg, resolve=True))
-            settings = {
-                "optimizer": OmegaConf.to_container(cfg.optimizer, resolve=True),
-                "search_space": OmegaConf.to_container(cfg.gait.search_space, resolve=True),
-            }
-            self.record = RunRecord.start(run_dir, result_header(cfg), settings)
+            self.record = RunRecord.start(
+                run_dir,
+                Header.from_config(cfg),
+                optimizer=OmegaConf.to_container(cfg.optimizer, resolve=True),
+                search_space=OmegaConf.to_container(cfg.gait.search_space, resolve=True),
+            )
         self.cfg, self.run_dir, self.progress, self.sweep = cfg, run_dir, progress, sweep
         self.budget = int(cfg.optimizer.max_evaluations)
         self.repeats = int(cfg.optimizer.repeats)
         self.experiment = Experiment(cfg)
         self.ax = AxLoop(cfg)
-        self._current: tuple[int, dict, str | None] | None = None
+        self._current: tuple[Trial | None, str | None] | None = None  # the point being measured
         self._doing = "starting"  # what the loop is doing, for the one-line error
         self.interrupts = DeferredInterrupts()
 
+    @property
+    def result(self) -> OptimizationResult:
+        return self.record.result
+
     # ----------------------------------------------------------------------------------
-    def run(self) -> dict:
+    def run(self) -> OptimizationResult:
         with self.interrupts:
             try:
                 self._start_or_resume()
                 while self.record.used_budget() < self.budget:
                     self.interrupts.checkpoint()
                     self._trial()
-                self.record.data["status"] = COMPLETED
+                self.result.status = RunStatus.COMPLETED
                 self._doing = "writing the summary"
                 self._finish()
-                return self.record.data
+                return self.result
             except KeyboardInterrupt:
-                self._stop("interrupted", "interrupted (Ctrl-C)", parent_status="KILLED")
+                self._stop(RunStatus.INTERRUPTED, "interrupted (Ctrl-C)", parent_status="KILLED")
                 self.progress.log(
                     f"interrupted: {self.record.used_budget()}/{self.budget} evaluations kept; "
                     f"resume with: python -m allibot resume={self.run_dir}"
@@ -108,108 +113,147 @@ class Optimization:
     def _start_or_resume(self) -> None:
         cfg = self.cfg
         if self.resumed:
-            for trial in self.record.abandon_interrupted("interrupted; replaced after resume"):
-                if trial.get("mlflow_run_id"):
-                    self.tracker.kill_child(trial["mlflow_run_id"], trial["reason"])
-            # A kill between saving the record and closing the MLflow run leaves that run open.
-            for point in self.record.finished_points():
-                if point.get("mlflow_run_id") and self.tracker.is_running(point["mlflow_run_id"]):
-                    self.tracker.finish_child(point["mlflow_run_id"], point, point["status"])
-            pending = self.record.data.get("baseline_mlflow_run_id")
-            if self.record.data["baseline"] is None and pending:
-                self.tracker.kill_child(pending, "interrupted; baseline run again after resume")
-            self.tracker.reopen_parent(self.record.data["mlflow_run_id"])
-            self.record.data["status"] = "running"
-            if self.record.data["baseline"] is not None:
-                self.ax.replay(self.record)
+            self._doing = "resuming"
+            self._reconcile_tracking()
+            self.result.status = RunStatus.RUNNING
+            if self.result.baseline is not None:
+                self.ax.replay(self.result)
             self.record.save()
             self.progress.log(
                 f"resumed {self.run_dir}: {self.record.used_budget()}/{self.budget} evaluations done"
             )
         else:
-            tags = {
-                "backend": cfg.backend.name,
-                "terrain": cfg.terrain.name,
-                "slope_deg": str(cfg.slope),
-                "gait": cfg.gait.name,
-                "optimizer": cfg.optimizer.name,
-                "acquisition": cfg.optimizer.acquisition,
-                "git_commit": git_commit(),
-                "run_dir": str(self.run_dir),
-                "mode": "optimize",
-            }
-            if self.sweep:
-                tags["sweep"] = self.sweep
-            name = f"{cfg.gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{cfg.optimizer.name}-K{self.budget}"
-            params = {
-                **{f"optimizer.{k}": v for k, v in OmegaConf.to_container(cfg.optimizer, resolve=True).items()},
-                **{f"baseline.{k}": v for k, v in self.experiment.baseline_params.items()},
-                **{f"search_space.{k}": list(v) for k, v in cfg.gait.search_space.items()},
-                "seed": cfg.seed,
-                "slope_deg": cfg.slope,
-                "terrain": cfg.terrain.name,
-                "backend": cfg.backend.name,
-                "gait": cfg.gait.name,
-                "goal_distance_m": cfg.task.goal_distance_m,
-            }
-            self.record.data["mlflow_run_id"] = self.tracker.start_parent(name, tags, params)
+            self.result.mlflow_run_id = self._start_parent()
             self.record.save()
             self.progress.log(
                 f"optimize {cfg.gait.name} on {cfg.terrain.name} {cfg.slope:+g} deg "
                 f"({cfg.backend.name}): K_E={self.budget}, K_S={cfg.optimizer.seed_points}, "
                 f"{cfg.optimizer.acquisition}, {self.repeats} repeat(s); run dir {self.run_dir}"
             )
-        if self.record.data["baseline"] is None:
+        if self.result.baseline is None:
             self._baseline()
 
+    def _start_parent(self, **extra_tags: str) -> str:
+        cfg = self.cfg
+        tags = {
+            "backend": cfg.backend.name,
+            "terrain": cfg.terrain.name,
+            "slope_deg": str(cfg.slope),
+            "gait": cfg.gait.name,
+            "optimizer": cfg.optimizer.name,
+            "acquisition": cfg.optimizer.acquisition,
+            "git_commit": git_commit(),
+            "run_dir": str(self.run_dir),
+            "mode": "optimize",
+            **({"sweep": self.sweep} if self.sweep else {}),
+            **extra_tags,
+        }
+        name = f"{cfg.gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{cfg.optimizer.name}-K{self.budget}"
+        params = {
+            **{f"optimizer.{k}": v for k, v in OmegaConf.to_container(cfg.optimizer, resolve=True).items()},
+            **{f"baseline.{k}": v for k, v in self.experiment.baseline_params.items()},
+            **{f"search_space.{k}": list(v) for k, v in cfg.gait.search_space.items()},
+            "seed": cfg.seed,
+            "slope_deg": cfg.slope,
+            "terrain": cfg.terrain.name,
+            "backend": cfg.backend.name,
+            "gait": cfg.gait.name,
+            "goal_distance_m": cfg.task.goal_distance_m,
+        }
+        return self.tracker.start_parent(name, tags, params)
+
+    def _reconcile_tracking(self) -> None:
+        """Make MLflow agree with the record before going on (the record is the truth)."""
+        abandoned = self.record.abandon_interrupted("interrupted; replaced after resume")
+        if self.tracker.run_status(self.result.mlflow_run_id) is None:
+            self._mirror_record()  # the record came from another store (copied run dir, new server)
+            return
+        for trial in abandoned:
+            if trial.mlflow_run_id:
+                self.tracker.kill_child(trial.mlflow_run_id, trial.reason)
+        # A kill between saving the record and closing the MLflow run leaves that run open.
+        for point in self.record.finished_points():
+            if point.mlflow_run_id and self.tracker.run_status(point.mlflow_run_id) == "RUNNING":
+                self.tracker.finish_child(point.mlflow_run_id, point, point.status)
+        pending = self.result.baseline_mlflow_run_id
+        if self.result.baseline is None and pending:
+            self.tracker.kill_child(pending, "interrupted; baseline run again after resume")
+        self.tracker.reopen_parent(self.result.mlflow_run_id)
+
+    def _mirror_record(self) -> None:
+        """A new parent run holding every finished point of the record, each as a closed child."""
+        previous = self.result.mlflow_run_id
+        self.result.mlflow_run_id = self._start_parent(resumed_from_run=str(previous))
+        if self.result.baseline is not None:
+            self.result.baseline.mlflow_run_id = self._mirror_child("baseline", self.result.baseline, "baseline")
+            self.result.baseline_mlflow_run_id = self.result.baseline.mlflow_run_id
+        done = [t for t in self.result.trials if t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)]
+        for n, trial in enumerate(done, start=1):
+            trial.mlflow_run_id = self._mirror_child(f"trial-{n:03d}", trial, str(trial.index), trial.generator)
+        for trial in self.result.trials:
+            if trial.status == TrialStatus.ABANDONED:
+                trial.mlflow_run_id = None
+        self.progress.log(
+            f"MLflow run {previous} is not in {self.tracker.uri}: "
+            f"tracking the record as run {self.result.mlflow_run_id}"
+        )
+
+    def _mirror_child(self, name: str, point: Trial | Baseline, trial: str, generator: str = "") -> str:
+        tags = {"trial": trial, **({"generator": generator} if generator else {})}
+        run_id = self.tracker.start_child(name, self.experiment.params_with(point.params), tags)
+        self.tracker.finish_child(run_id, point, point.status)
+        return run_id
+
     def _baseline(self) -> None:
+        self._doing = "the baseline"
         params = self.experiment.baseline_params
         run_id = self.tracker.start_child("baseline", params, {"trial": "baseline"})
-        self.record.data["baseline_mlflow_run_id"] = run_id
+        self.result.baseline_mlflow_run_id = run_id
         self.record.save()
-        self._current = (-1, {}, run_id)
+        self._current = (None, run_id)
         with self.interrupts.interruptible():
             point = self.experiment.evaluate_point(params, self.repeats, point=0)
-        self.ax.attach_baseline(point)
-        self.record.set_baseline(point, run_id)
-        self.tracker.finish_child(run_id, self.record.data["baseline"], self.record.data["baseline"]["status"])
+        summary = point.summary()
+        self.ax.attach_baseline(summary)
+        baseline = self.record.set_baseline(summary, run_id)
+        self.tracker.finish_child(run_id, baseline, baseline.status)
         self._save_trajectories("baseline", point)
         self.ax.save(self.run_dir)
-        self.record.save()
         self._current = None
-        self.progress.log(f"baseline {fmt(params)}: {speed(point.mean_speed_cm_s)}")
+        self.progress.log(f"baseline {format_params(params)}: {format_speed(baseline.speed_cm_s)}")
 
     def _trial(self) -> None:
-        self._doing = f"choosing trial {self.record.used_budget() + 1}"
+        n = self.record.used_budget() + 1
+        self._doing = f"choosing trial {n}"
         index, tuned, node = self.ax.next_trial()
         params = self.experiment.params_with(tuned)
-        n = self.record.used_budget() + 1
         run_id = self.tracker.start_child(f"trial-{n:03d}", params, {"trial": str(index), "generator": node})
         trial = self.record.begin_trial(index, tuned, node, run_id)
-        self._current = (index, trial, run_id)
+        self._current = (trial, run_id)
         self._doing = f"trial {n} [{node}]"
-        self.progress.update(f"trial {n}/{self.budget} [{node}] {fmt(tuned)} ...")
+        self.progress.update(f"trial {n}/{self.budget} [{node}] {format_params(tuned)} ...")
         with self.interrupts.interruptible():
             point = self.experiment.evaluate_point(
                 params,
                 self.repeats,
                 point=index,
                 on_episode=lambda k, e: self.progress.update(
-                    f"trial {n}/{self.budget} [{node}] run {k + 1}/{self.repeats}: {speed(e.speed_cm_s)}"
+                    f"trial {n}/{self.budget} [{node}] run {k + 1}/{self.repeats}: {format_speed(e.speed_cm_s)}"
                 ),
             )
-        self.ax.tell(index, point)
-        self.record.finish_trial(trial, point)
-        self.tracker.finish_child(run_id, trial, trial["status"])
+        summary = point.summary()
+        self.ax.tell(index, summary)
+        self.record.finish_trial(trial, summary)
+        self.tracker.finish_child(run_id, trial, trial.status)
         self._save_trajectories(f"trial-{index:03d}", point)
         self.ax.save(self.run_dir)
         self._current = None
-        best = self.record.data["best"]
-        self.tracker.log_progress(n, best["speed_cm_s"] if best else None)
+        best = self.result.best
+        self.tracker.log_progress(n, best.speed_cm_s if best else None)
         self.progress.log(
-            f"trial {n}/{self.budget} [{node}] {fmt(tuned)}: {speed(point.mean_speed_cm_s)}"
-            + (f" ({trial['status']}: {point.reason})" if point.failed else "")
-            + f"; best {speed(best['speed_cm_s'] if best else None)}"
+            f"trial {n}/{self.budget} [{node}] {format_params(tuned)}: {format_speed(summary.mean_speed_cm_s)}"
+            + (f" ({trial.status}: {summary.reason})" if trial.status == TrialStatus.FAILED else "")
+            + f"; best {format_speed(best.speed_cm_s if best else None)}"
         )
 
     def _save_trajectories(self, name: str, point: PointResult) -> None:
@@ -219,64 +263,60 @@ class Optimization:
         np.savez_compressed(folder / f"{name}.npz", **arrays)
 
     def _finish(self) -> None:
-        data = self.record.data
+        result = self.result
         plots = []
         convergence = self.run_dir / "convergence.png"
-        baseline = data["baseline"]["speed_cm_s"] if data["baseline"] else None
-        plots.append(convergence_plot(self.record.trials, self.record.best_so_far(), baseline, convergence))
-        best = data["best"]
+        baseline = result.baseline.speed_cm_s if result.baseline else None
+        plots.append(convergence_plot(result.trials, result.best_so_far(), baseline, convergence))
+        best = result.best
         if best is not None:
-            saved = np.load(self.run_dir / TRAJECTORY_DIR / f"trial-{best['index']:03d}.npz")
+            saved = np.load(self.run_dir / TRAJECTORY_DIR / f"trial-{best.index:03d}.npz")
             plots.append(
                 trajectory_plot(
                     [saved[k] for k in saved.files],
                     self.experiment.task.goal_xy,
                     self.experiment.task.acceptance_radius_m,
-                    f"best trial {best['index']}: {fmt(self.ax.tuned(best['params']))}",
+                    f"best trial {best.index}: {format_params(self.ax.tuned(best.params))}",
                     self.run_dir / "best_trajectory.png",
                 )
             )
         self.record.save()
         ax_file = self.ax.save(self.run_dir)
         summary = {
-            "best_speed_cm_s": best["speed_cm_s"] if best else None,
+            "best_speed_cm_s": best.speed_cm_s if best else None,
             "baseline_speed_cm_s": baseline,
-            "improvement_factor": data["improvement_factor"],
-            "completed_trials": float(sum(t["status"] == COMPLETED for t in self.record.trials)),
+            "improvement_factor": result.improvement_factor,
+            "completed_trials": float(sum(t.status == TrialStatus.COMPLETED for t in result.trials)),
         }
         self.tracker.finish_parent(
             summary,
-            best["params"] if best else None,
+            best.params if best else None,
             [self.record.path, self.run_dir / CONFIG_FILE, ax_file, *plots],
         )
-        factor = data["improvement_factor"]
+        factor = result.improvement_factor
         self.progress.log(
-            f"best {speed(best['speed_cm_s'] if best else None)}"
-            + (f" at {fmt(self.ax.tuned(best['params']))}" if best else "")
-            + f"; baseline {speed(baseline)}"
+            f"best {format_speed(best.speed_cm_s if best else None)}"
+            + (f" at {format_params(self.ax.tuned(best.params))}" if best else "")
+            + f"; baseline {format_speed(baseline)}"
             + (f"; improvement {factor:.2f}x" if factor else "")
-            + f"; wrote {self.record.path}; MLflow run {data['mlflow_run_id']}"
+            + f"; wrote {self.record.path}; MLflow run {result.mlflow_run_id}"
         )
 
-    def _stop(self, status: str, reason: str, parent_status: str) -> None:
+    def _stop(self, status: RunStatus, reason: str, parent_status: str) -> None:
         """Keep everything completed: abandon the running trial, save the record, close MLflow.
 
         The record is saved first; each later step is attempted even if an earlier one
         fails (the tracking server may be the thing that failed), and failures go to the log.
         """
-        if self._current is not None:
-            index, trial, run_id = self._current
-            if index >= 0:
-                trial["status"], trial["reason"] = ABANDONED, reason
-        self.record.data["status"] = status
-        self.record.save()
+        trial, run_id = self._current or (None, None)
+        if trial is not None:
+            trial.status, trial.reason = TrialStatus.ABANDONED, reason
+        self.record.set_status(status)
         steps: list[Callable[[], object]] = []
-        if self._current is not None:
-            index, _, run_id = self._current
-            if index >= 0:
-                steps.append(lambda: self.ax.abandon(index, reason))
-            if run_id:
-                steps.append(lambda: self.tracker.kill_child(run_id, reason))
+        if trial is not None:
+            steps.append(lambda: self.ax.abandon(trial.index, reason))
+        if run_id:
+            steps.append(lambda: self.tracker.kill_child(run_id, reason))
         steps += [lambda: self.ax.save(self.run_dir), lambda: self.tracker.stop_parent(parent_status)]
         for step in steps:
             try:
@@ -286,9 +326,8 @@ class Optimization:
 
     def _failed(self, exc: Exception) -> None:
         self._log_traceback()
-        first = (str(exc).strip().splitlines() or [""])[0][:300]
-        what = f"{self._doing}: {type(exc).__name__}" + (f": {first}" if first else "")
-        self._stop("failed", f"optimizer error: {what}", parent_status="FAILED")
+        what = f"{self._doing}: {describe(exc)}"
+        self._stop(RunStatus.FAILED, f"optimizer error: {what}", parent_status="FAILED")
         self.progress.error(
             f"{what} (traceback in {self.run_dir / LOG_FILE}); "
             f"{self.record.used_budget()}/{self.budget} evaluations kept; "
@@ -296,11 +335,10 @@ class Optimization:
         )
 
     def _log_traceback(self) -> None:
-        with open(self.run_dir / LOG_FILE, "a") as log:
-            log.write(traceback.format_exc())
+        append_traceback(self.run_dir / LOG_FILE)
 
 
 def run_optimize(
     cfg: DictConfig, run_dir: Path, sweep: str | None = None, progress: Progress | None = None
-) -> dict:
+) -> OptimizationResult:
     return Optimization(cfg, run_dir, progress or Progress(), sweep).run()

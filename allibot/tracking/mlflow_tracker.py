@@ -1,4 +1,4 @@
-"""MLflow layout (DESIGN.md): one parent run per optimization, one child run per trial.
+"""MLflow layout (docs/results.md): one parent run per optimization, one child run per trial.
 
 The same parameter and metric names in every run, so that the MLflow UI compares them
 side by side: params are the gait parameters by name (``A_K``, ``A_B``, ``T`` ...), metrics
@@ -14,10 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from mlflow.entities import Metric, Param, RunTag
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID
 
-from allibot.errors import TrackingError
+from allibot.errors import TrackingError, describe
+from allibot.logs import adopt_library_loggers
+from allibot.results import PointSummary
 from allibot.tracking.store import check_server, ensure_experiment, with_retry
 
 
@@ -27,14 +30,14 @@ def _now_ms() -> int:
 
 class MlflowTracker:
     def __init__(self, uri: str, experiment: str) -> None:
+        adopt_library_loggers()
         check_server(uri)
         self.uri = uri
         try:
             self.client = MlflowClient(tracking_uri=uri)
             self.experiment_id = ensure_experiment(self.client, experiment, uri)
         except Exception as exc:  # MLflow raises many kinds; the user needs the first line
-            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:300]
-            raise TrackingError(f"tracking.uri: cannot open the store '{uri}': {first}") from None
+            raise TrackingError(f"tracking.uri: cannot open the store '{uri}': {describe(exc)}") from None
         self.parent_id: str | None = None
 
     # Parent ---------------------------------------------------------------------------
@@ -82,35 +85,35 @@ class MlflowTracker:
         self._log(run.info.run_id, params=params)
         return run.info.run_id
 
-    def finish_child(self, run_id: str, summary: dict[str, Any], status: str) -> None:
+    def finish_child(self, run_id: str, point: PointSummary, status: str) -> None:
         """Log a point's summary (as the record holds it) and close its run."""
         ts = _now_ms()
-        metrics = [Metric("speed_cm_s", v, ts, k) for k, v in enumerate(summary["speeds_cm_s"]) if v is not None]
-        metrics += [Metric("travel_time_s", v, ts, k) for k, v in enumerate(summary["travel_times_s"])]
+        metrics = [Metric("speed_cm_s", v, ts, k) for k, v in enumerate(point.speeds_cm_s) if v is not None]
+        metrics += [Metric("travel_time_s", v, ts, k) for k, v in enumerate(point.travel_times_s)]
         metrics += [
-            Metric(key, summary[key], ts, 0)
-            for key in ("mean_speed_cm_s", "sem_cm_s")
-            if summary.get(key) is not None
+            Metric(key, value, ts, 0)
+            for key, value in (("mean_speed_cm_s", point.mean_speed_cm_s), ("sem_cm_s", point.sem_cm_s))
+            if value is not None
         ]
-        episodes = summary.get("episode_statuses") or []
-        if episodes:
-            metrics.append(Metric("reached_goal_fraction", episodes.count("reached") / len(episodes), ts, 0))
-        tags = [RunTag("status", status), RunTag("reason", (summary.get("reason") or "")[:5000])]
+        if point.episode_statuses:
+            metrics.append(Metric("reached_goal_fraction", point.reached / len(point.episode_statuses), ts, 0))
+        tags = [RunTag("status", str(status)), RunTag("reason", (point.reason or "")[:5000])]
         with_retry(lambda: self.client.log_batch(run_id, metrics=metrics, tags=tags))
         with_retry(
             lambda: self.client.set_terminated(run_id, status="FAILED" if status == "failed" else "FINISHED")
         )
 
-    def is_running(self, run_id: str) -> bool:
-        return with_retry(lambda: self.client.get_run(run_id)).info.status == "RUNNING"
+    def run_status(self, run_id: str) -> str | None:
+        """``RUNNING``, ``FINISHED`` ... or None when the store has no such run (a record moved elsewhere)."""
+        try:
+            return with_retry(lambda: self.client.get_run(run_id)).info.status
+        except MlflowException:
+            return None
 
     def kill_child(self, run_id: str, reason: str) -> None:
         with_retry(lambda: self.client.set_tag(run_id, "status", "abandoned"))
         with_retry(lambda: self.client.set_tag(run_id, "reason", reason))
         with_retry(lambda: self.client.set_terminated(run_id, status="KILLED"))
-
-    def log_artifact(self, run_id: str, path: Path) -> None:
-        with_retry(lambda: self.client.log_artifact(run_id, str(path)))
 
     # ----------------------------------------------------------------------------------
     def _log(

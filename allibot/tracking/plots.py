@@ -6,8 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
+from allibot.results import Trial
 
-def _pyplot():
+
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (no display on a robot host or in CI)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -17,12 +20,12 @@ def _pyplot():
 
 
 def convergence_plot(
-    trials: list[dict], best_so_far: list[float | None], baseline: float | None, path: Path
+    trials: list[Trial], best_so_far: list[float | None], baseline: float | None, path: Path
 ) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
     xs = np.arange(1, len(trials) + 1)
-    means = [t["mean_speed_cm_s"] if t["mean_speed_cm_s"] is not None else np.nan for t in trials]
+    means = [t.mean_speed_cm_s if t.mean_speed_cm_s is not None else np.nan for t in trials]
     ax.plot(xs, means, "o", color="tab:blue", label="trial mean speed")
     ax.step(
         xs,
@@ -46,7 +49,7 @@ def convergence_plot(
 def trajectory_plot(
     trajectories: list[np.ndarray], goal_xy: np.ndarray, radius: float, title: str, path: Path
 ) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
     for k, tr in enumerate(trajectories):
         if len(tr):

@@ -7,7 +7,6 @@ do not race to create one sqlite file. Each job tags its parent run ``sweep=<swe
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 from typing import Any
@@ -30,16 +29,21 @@ class SweepCallback(Callback):
         ensure_experiment(MlflowClient(tracking_uri=uri), config.tracking.experiment, uri)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        from allibot.progress import format_speed
+        from allibot.results import RESULT_FILE, EvaluateResult, load_result
+
         sweep_dir = Path(config.hydra.sweep.dir)
         rows = []
-        for result in sorted(sweep_dir.glob("*/result.json"), key=lambda p: p.parent.name):
-            data = json.loads(result.read_text())
-            overrides = result.parent / ".hydra" / "overrides.yaml"
-            label = " ".join(OmegaConf.load(overrides)) if overrides.exists() else result.parent.name
-            best = (data.get("best") or {}).get("speed_cm_s", data.get("mean_speed_cm_s"))
-            factor = data.get("improvement_factor")
+        for path in sorted(sweep_dir.glob(f"*/{RESULT_FILE}"), key=lambda p: p.parent.name):
+            result = load_result(path)
+            overrides = path.parent / ".hydra" / "overrides.yaml"
+            label = " ".join(OmegaConf.load(overrides)) if overrides.exists() else path.parent.name
+            if isinstance(result, EvaluateResult):
+                rows.append(f"  {label}: {format_speed(result.mean_speed_cm_s)}")
+                continue
+            factor = result.improvement_factor
             rows.append(
-                f"  {label}: {'-' if best is None else f'{best:.2f}'} cm/s"
+                f"  {label}: {format_speed(result.best.speed_cm_s if result.best else None)}"
                 + (f", {factor:.2f}x the baseline" if factor else "")
             )
         if rows:

@@ -1,0 +1,61 @@
+"""The Ax internals behind ``allibot/optim/ax_private.py`` are still where the adapter reads them.
+
+If an Ax upgrade moves them, these tests fail naming the installed version, before
+EI-plus silently stops re-choosing points.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import ax
+import pytest
+from ax.api.client import Client
+from ax.api.configs import RangeParameterConfig
+from ax.generation_strategy.generation_strategy import GenerationStrategy
+from ax.generators.torch.botorch_modular.acquisition import Acquisition
+
+from allibot.optim.ax_private import TESTED_AX, acquisition_model, acquisition_on
+from allibot.optim.strategy import gp_node, sobol_node
+
+UPGRADE_HINT = (
+    f"Ax {ax.__version__} (the adapter was written against {TESTED_AX}): re-check allibot/optim/ax_private.py"
+)
+seen: dict[str, object] = {}
+
+
+class ProbeAcquisition(Acquisition):
+    """Swaps in a copy of its model, as EI-plus does, and records what it saw."""
+
+    def optimize(self, n, search_space_digest, **kwargs):
+        model, acqf = acquisition_model(self), self.acqf
+        other = copy.deepcopy(model)
+        with acquisition_on(self, other):
+            seen["inside_model"], seen["inside_acqf_model"] = acquisition_model(self), self.acqf.model
+        seen["restored"] = acquisition_model(self) is model and self.acqf is acqf
+        seen["other"] = other
+        return super().optimize(n, search_space_digest, **kwargs)
+
+
+def test_the_installed_ax_is_the_minor_version_the_adapter_was_read_from():
+    assert ax.__version__.startswith(TESTED_AX), UPGRADE_HINT
+
+
+def test_every_private_name_the_adapter_uses_exists_on_a_live_acquisition():
+    client = Client(random_seed=0)
+    client.configure_experiment(
+        parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=(0.0, 1.0)) for n in ("a", "b")]
+    )
+    client.configure_optimization(objective="f")
+    probe = gp_node("ei", 2, 0.5)
+    probe.generator_specs[0].generator_kwargs["acquisition_class"] = ProbeAcquisition
+    client.set_generation_strategy(GenerationStrategy(name="probe", nodes=[sobol_node(3, 0, then="GP"), probe]))
+    try:
+        for _ in range(5):  # four Sobol points (K_S + 1: no baseline here), then a GP step through the probe
+            ((index, p),) = client.get_next_trials(max_trials=1).items()
+            client.complete_trial(trial_index=index, raw_data={"f": (p["a"] - p["b"], 0.01)})
+    except AttributeError as exc:
+        pytest.fail(f"{UPGRADE_HINT}: {exc}")
+    assert seen, "the probe acquisition never ran"
+    assert seen["inside_model"] is seen["other"] and seen["inside_acqf_model"] is seen["other"], UPGRADE_HINT
+    assert seen["restored"], UPGRADE_HINT
