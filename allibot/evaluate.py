@@ -43,6 +43,7 @@ def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = Non
         reached_goal=point.reached_goal,
         episode_statuses=[e.status for e in point.episodes],
         reasons=[e.reason for e in point.episodes],
+        retried_reasons=point.summary().retried_reasons,
     )
     save_result(run_dir / RESULT_FILE, result)
     progress.log(

@@ -23,8 +23,15 @@ from allibot.robot.geometry import build_geometry
 
 @dataclass(frozen=True)
 class PointResult:
+    """The runs of one parameter point: one per repeat, each after its retries.
+
+    ``retried`` holds the failed attempts that were run again. The point is judged only
+    on a full set of valid runs: if a repeat failed on its last attempt, the point failed.
+    """
+
     params: dict[str, float]
     episodes: tuple[EpisodeResult, ...]
+    retried: tuple[EpisodeResult, ...] = ()
 
     @property
     def speeds_cm_s(self) -> list[float | None]:
@@ -36,8 +43,8 @@ class PointResult:
 
     @property
     def mean_speed_cm_s(self) -> float | None:
-        speeds = self.valid_speeds
-        return float(np.mean(speeds)) if speeds else None
+        """Mean over the repeats; None unless every repeat gave a speed (see ``failed``)."""
+        return None if self.failed else float(np.mean(self.valid_speeds))
 
     @property
     def sem_cm_s(self) -> float | None:
@@ -55,7 +62,8 @@ class PointResult:
 
     @property
     def failed(self) -> bool:
-        return not self.valid_speeds
+        """A repeat still failed after its retries (or there were no runs)."""
+        return not self.episodes or len(self.valid_speeds) < len(self.episodes)
 
     @property
     def reason(self) -> str:
@@ -71,12 +79,14 @@ class PointResult:
             travel_times_s=self.travel_times_s,
             episode_statuses=[e.status for e in self.episodes],
             reason=self.reason,
+            retried_reasons=[f"{e.status}: {e.reason}" for e in self.retried],
         )
 
 
-def episode_seed(seed: int, point: int, repeat: int) -> int:
-    """Independent, reproducible seed per (run seed, point, repeat)."""
-    return int(np.random.SeedSequence([seed, point, repeat]).generate_state(1)[0])
+def episode_seed(seed: int, point: int, repeat: int, attempt: int = 0) -> int:
+    """Independent, reproducible seed per (run seed, point, repeat, retry); first attempts as before."""
+    entropy = [seed, point, repeat] + ([attempt] if attempt else [])
+    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
 class Experiment:
@@ -103,21 +113,29 @@ class Experiment:
         point: int,
         on_episode: Callable[[int, EpisodeResult], None] | None = None,
     ) -> PointResult:
-        episodes = []
+        """``repeats`` runs of ``params``; a run that fails (physics blow-up, lost link or marker)
+        is run again with a fresh seed, up to ``optimizer.max_retries`` times, so the point is
+        judged on ``repeats`` valid runs or marked failed. Timeouts and flips are results, not
+        failures: they are kept as they are."""
+        episodes, retried = [], []
         for k in range(repeats):
-            steering = steering_for(self.cfg.guidance, self.cfg.robot, params)
-            result = run_episode(
-                self.backend,
-                self.gait,
-                params,
-                steering,
-                self.task,
-                seed=episode_seed(int(self.cfg.seed), point, k),
-            )
+            for attempt in range(int(self.cfg.optimizer.max_retries) + 1):
+                steering = steering_for(self.cfg.guidance, self.cfg.robot, params)
+                result = run_episode(
+                    self.backend,
+                    self.gait,
+                    params,
+                    steering,
+                    self.task,
+                    seed=episode_seed(int(self.cfg.seed), point, k, attempt),
+                )
+                if on_episode is not None:
+                    on_episode(k, result)
+                if result.speed_cm_s is not None or attempt == self.cfg.optimizer.max_retries:
+                    break
+                retried.append(result)
             episodes.append(result)
-            if on_episode is not None:
-                on_episode(k, result)
-        return PointResult(dict(params), tuple(episodes))
+        return PointResult(dict(params), tuple(episodes), tuple(retried))
 
     def close(self) -> None:
         self.backend.close()

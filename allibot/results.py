@@ -65,6 +65,7 @@ class PointSummary:
     travel_times_s: list[float] = field(default_factory=list)
     episode_statuses: list[str] = field(default_factory=list)
     reason: str = ""
+    retried_reasons: list[str] = field(default_factory=list)  # failed runs that were run again
 
     @property
     def reached(self) -> int:
@@ -96,10 +97,35 @@ class Baseline(PointSummary):
 
 @dataclass
 class Best:
+    """The best observed point: the highest mean among the trials whose runs reached the goal
+    most often (every run first, then some, then none)."""
+
     index: int
     params: dict[str, float]
     speed_cm_s: float
     sem_cm_s: float | None
+    reached: int = 0  # runs of that point that reached the goal
+    runs: int = 0
+
+
+@dataclass
+class ModelBest:
+    """The sampled point the surrogate believes best (MATLAB's ``XAtMinEstimatedObjective``):
+    less fooled by one lucky noisy mean than ``best``."""
+
+    index: int
+    params: dict[str, float]
+    predicted_speed_cm_s: float | None
+    predicted_sem_cm_s: float | None
+
+
+@dataclass
+class Confirmation(PointSummary):
+    """Fresh runs at the recommended point (``best_model``, else ``best``) after the budget."""
+
+    status: TrialStatus = TrialStatus.RUNNING
+    source: str = "best_model"  # best_model | best
+    mlflow_run_id: str | None = None
 
 
 @dataclass
@@ -112,8 +138,11 @@ class OptimizationResult:
     baseline_mlflow_run_id: str | None = None  # set before the baseline's runs start
     best: Best | None = None
     improvement_factor: float | None = None
+    improvement_note: str = ""  # says when the factor compares runs that did not all reach the goal
     trials: list[Trial] = field(default_factory=list)
     mlflow_run_id: str | None = None
+    best_model: ModelBest | None = None
+    confirmation: Confirmation | None = None
 
     def completed_trials(self) -> list[Trial]:
         return [t for t in self.trials if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None]
@@ -138,6 +167,7 @@ class EvaluateResult:
     reached_goal: list[bool]
     episode_statuses: list[str]
     reasons: list[str]
+    retried_reasons: list[str] = field(default_factory=list)  # failed runs that were run again
 
 
 Result = OptimizationResult | EvaluateResult
@@ -166,6 +196,10 @@ def from_json(data: dict[str, Any]) -> Result:
     if baseline is not None:
         baseline = _build(Baseline, {**baseline, "status": TrialStatus(baseline.get("status", "completed"))})
     best = _build(Best, body["best"]) if body.get("best") else None
+    best_model = _build(ModelBest, body["best_model"]) if body.get("best_model") else None
+    confirmation = body.get("confirmation")
+    if confirmation is not None:
+        confirmation = _build(Confirmation, {**confirmation, "status": TrialStatus(confirmation["status"])})
     return _build(
         OptimizationResult,
         {
@@ -175,6 +209,8 @@ def from_json(data: dict[str, Any]) -> Result:
             "trials": trials,
             "baseline": baseline,
             "best": best,
+            "best_model": best_model,
+            "confirmation": confirmation,
         },
     )
 

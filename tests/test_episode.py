@@ -3,52 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-import pybullet
 import pytest
 
 from allibot.episode import Task, run_episode, steering_for, task_from
 from allibot.experiment import Experiment
 from tests.backend_factory import SIM_BACKENDS
-
-
-def flip_mujoco(backend):
-    backend.data.qpos[3:7] = [0.0, 1.0, 0.0, 0.0]
-
-
-def blow_up_mujoco(backend):
-    backend.data.qvel[0] = np.nan
-
-
-def flip_pybullet(backend):
-    pos, _ = pybullet.getBasePositionAndOrientation(backend.robot, physicsClientId=backend.client)
-    pybullet.resetBasePositionAndOrientation(
-        backend.robot, pos, [1.0, 0.0, 0.0, 0.0], physicsClientId=backend.client
-    )
-
-
-def blow_up_pybullet(backend):
-    pybullet.resetBaseVelocity(backend.robot, [np.nan, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=backend.client)
-
-
-FAULTS = {
-    "flip": {"mujoco": flip_mujoco, "pybullet": flip_pybullet},
-    "blow_up": {"mujoco": blow_up_mujoco, "pybullet": blow_up_pybullet},
-}
-
-
-def with_fault(backend, fault, after_s: float = 1.0):
-    """Fault injection at the physics state, once ``after_s`` seconds into the run (around the
-    public ``advance`` the episode calls every control period)."""
-    advance, elapsed = backend.advance, [0.0]
-
-    def faulty(duration):
-        elapsed[0] += duration
-        if elapsed[0] > after_s:
-            fault(backend)
-        return advance(duration)
-
-    backend.advance = faulty
-    return backend
+from tests.faults import FAULTS, with_fault
 
 
 def walk(compose, *overrides, task: Task | None = None, fault=None, seed=0, gains=None, backend="mujoco"):

@@ -102,16 +102,16 @@ def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(em
         ("drop", 2.5, "serial link silent"),
     ],
 )
-def test_a_fault_fails_that_run_with_its_reason_and_the_next_run_completes(
+def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
     emulator, tmp_path, kind, seconds, reason
 ):
     fault_when_running(emulator, kind, seconds)
-    out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=2"), cwd=tmp_path)
+    out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads((tmp_path / "run" / "result.json").read_text())
-    assert result["episode_statuses"] == ["failed", "reached"], result["reasons"]
-    assert reason in result["reasons"][0]
-    assert result["speeds_cm_s"][0] is None and result["speeds_cm_s"][1] > 0
+    (failed,) = result["retried_reasons"]  # the faulted run, kept with its reason, then run again
+    assert failed.startswith("failed: ") and reason in failed
+    assert result["episode_statuses"] == ["reached"] and result["speeds_cm_s"][0] > 0
 
 
 def test_corrupted_bytes_are_dropped_and_the_run_still_reaches_the_goal(emulator, tmp_path):

@@ -37,10 +37,19 @@ def test_optimization_records_every_trial_once_in_result_and_mlflow(tmp_path):
     assert result["best"]["speed_cm_s"] == best and set(result["best"]) >= {"params", "speed_cm_s", "sem_cm_s"}
     assert result["improvement_factor"] == pytest.approx(best / result["baseline"]["speed_cm_s"])
     assert best > result["baseline"]["speed_cm_s"]
+    assert result["best"]["reached"] == result["best"]["runs"] == 2  # every run of the best reached the goal
+    # The model's pick among the sampled points, then 3 fresh runs there (the default confirm_repeats).
+    model = result["best_model"]
+    assert model["index"] in {t["index"] for t in trials} | {0} and set(model["params"]) == {"A_K", "A_B", "T"}
+    confirmation = result["confirmation"]
+    assert confirmation["status"] == "completed" and len(confirmation["speeds_cm_s"]) == 3
+    assert {k: confirmation["params"][k] for k in model["params"]} == model["params"]
     parents, children = mlflow_runs(tmp_path)
     assert len(parents) == 1 and parents[0].info.run_id == result["mlflow_run_id"]
     assert parents[0].data.metrics["improvement_factor"] == pytest.approx(result["improvement_factor"])
-    assert sorted(c.info.run_name for c in children) == ["baseline"] + [f"trial-{i:03d}" for i in range(1, 7)]
+    assert parents[0].data.metrics["confirmed_speed_cm_s"] == pytest.approx(confirmation["mean_speed_cm_s"])
+    names = ["baseline", "confirmation"] + [f"trial-{i:03d}" for i in range(1, 7)]
+    assert sorted(c.info.run_name for c in children) == names
     assert all(c.info.status == "FINISHED" for c in children)
     assert {"A_K", "A_B", "T", "A_H"} <= set(children[0].data.params)
     for name in ("result.json", "convergence.png", "best_trajectory.png", "ax_experiment.json", "config.yaml"):

@@ -53,9 +53,10 @@ def test_saving_keeps_every_key_the_old_record_had(tmp_path):
     for old, new in zip(OLD_OPTIMIZATION["trials"], saved["trials"], strict=True):
         assert set(new) >= set(old)
         assert {k: new[k] for k in old} == old  # same values, same spelling
-    assert {k: saved[k] for k in ("mode", "backend", "slope_deg", "improvement_factor", "best")} == {
-        k: OLD_OPTIMIZATION[k] for k in ("mode", "backend", "slope_deg", "improvement_factor", "best")
+    assert {k: saved[k] for k in ("mode", "backend", "slope_deg", "improvement_factor")} == {
+        k: OLD_OPTIMIZATION[k] for k in ("mode", "backend", "slope_deg", "improvement_factor")
     }
+    assert {k: saved["best"][k] for k in OLD_OPTIMIZATION["best"]} == OLD_OPTIMIZATION["best"]
 
 
 def test_an_old_evaluation_loads_with_its_statuses_under_the_new_name():
@@ -99,4 +100,5 @@ def test_an_old_record_resumes_into_a_new_store(tmp_path):
     assert len(parents) == 1 and parents[0].info.run_id == record["mlflow_run_id"]
     assert parents[0].data.tags["resumed_from_run"] == OLD_OPTIMIZATION["mlflow_run_id"]
     finished = sorted(c.info.run_id for c in children if c.info.status == "FINISHED")
-    assert finished == sorted([record["baseline"]["mlflow_run_id"], *(t["mlflow_run_id"] for t in completed)])
+    tracked = [record["baseline"]["mlflow_run_id"], record["confirmation"]["mlflow_run_id"]]
+    assert finished == sorted([*tracked, *(t["mlflow_run_id"] for t in completed)])

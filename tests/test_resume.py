@@ -16,13 +16,14 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from allibot.optim.strategy import ACQUISITIONS
+from allibot.config.schema import ACQUISITIONS
 from tests.allibot_cli import allibot, crash, mlflow_runs, read_record, start, wait_for_record
 
-K_E, K_S = 5, 2
+K_E, K_S, CONFIRM = 5, 2, 2
 SHORT = [
     f"optimizer.max_evaluations={K_E}",
     f"optimizer.seed_points={K_S}",
+    f"optimizer.confirm_repeats={CONFIRM}",
     "optimizer.repeats=1",
     "task.goal_distance_m=0.3",
 ]
@@ -55,9 +56,12 @@ def assert_resumed_to_the_full_budget(tmp_path, run_dir, kept: list[dict], aband
     parents, children = mlflow_runs(tmp_path, record["mlflow_run_id"])
     assert len(parents) == 1 and parents[0].info.status == "FINISHED"
     finished = [c for c in children if c.info.status == "FINISHED"]
+    confirmation = record["confirmation"]
+    assert confirmation["status"] == "completed" and len(confirmation["speeds_cm_s"]) == CONFIRM
     assert sorted(c.info.run_id for c in finished) == sorted(
-        [record["baseline"]["mlflow_run_id"]] + [t["mlflow_run_id"] for t in completed]
-    )  # each completed trial once, closed
+        [record["baseline"]["mlflow_run_id"], confirmation["mlflow_run_id"]]
+        + [t["mlflow_run_id"] for t in completed]
+    )  # each completed trial once, closed, and the confirmation
     by_id = {c.info.run_id: c for c in children}
     assert all(by_id[t["mlflow_run_id"]].info.status == "KILLED" for t in trials if t["status"] == "abandoned")
     assert all(c.info.status in ("FINISHED", "KILLED") for c in children)
@@ -106,9 +110,14 @@ def kills_at_the_baseline_a_seed_point_before_mlflow_closes_and_in_the_summary(t
     assert {c.info.run_id: c.info.status for c in children}[last["mlflow_run_id"]] == "RUNNING"
     kept = completed(record)
 
-    out = crash(CLOSE_PARENT, 1, "kill", f"resume={run_dir}", cwd=tmp_path)  # every trial done, summary cut
+    out = crash(EVALUATE, 4, "kill", f"resume={run_dir}", cwd=tmp_path)  # trials 3-5, then the confirmation
     assert out.returncode == -signal.SIGKILL
-    assert len(completed(read_record(run_dir))) == K_E
+    record = read_record(run_dir)
+    assert len(completed(record)) == K_E and record["confirmation"]["status"] == "running"
+
+    out = crash(CLOSE_PARENT, 1, "kill", f"resume={run_dir}", cwd=tmp_path)  # confirmed again, summary cut
+    assert out.returncode == -signal.SIGKILL
+    assert read_record(run_dir)["confirmation"]["status"] == "completed"
     assert_resumed_to_the_full_budget(tmp_path, run_dir, kept, abandoned=1)
 
 
@@ -158,7 +167,7 @@ SCENARIOS = {
         f"kill_and_ctrl_c_in_gp_trials[{acq}]": functools.partial(kill_then_ctrl_c_in_gp_trials, acquisition=acq)
         for acq in ACQUISITIONS
     },
-    "kills_at_baseline_seed_point_unclosed_child_and_summary": (
+    "kills_at_baseline_seed_point_unclosed_child_confirmation_and_summary": (
         kills_at_the_baseline_a_seed_point_before_mlflow_closes_and_in_the_summary
     ),
     **{

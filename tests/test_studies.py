@@ -63,7 +63,9 @@ def test_parallel_slope_study_keeps_every_run_and_the_report_shows_speed_falling
     assert out.returncode == 0, out.stderr
     parents, children = mlflow_runs(tmp_path)
     assert len(parents) == 2 and len({p.data.tags["sweep"] for p in parents}) == 1
-    assert len(children) == 2 * 4  # baseline + 3 trials each, none lost to "database is locked"
+    assert (
+        len(children) == 2 * 5
+    )  # baseline, 3 trials and the confirmation each, none lost to "database is locked"
     assert all(c.info.status == "FINISHED" for c in children)
     sweep = Path(parents[0].data.tags["sweep"])
     report_main([str(sweep), "--tracking-uri", f"sqlite:///{tmp_path / 'outputs' / 'mlflow.db'}"])

@@ -100,14 +100,27 @@ class GaitConfig:
 
 @dataclass
 class OptimizerConfig:
+    """The thesis's bayesopt settings (6.3-6.4) and how a point is measured; docs/optimizer.md."""
+
     name: str = "ei_plus"
-    strategy: str = "bo"  # bo: K_S Sobol points then the GP; sobol / random: comparison baselines
+    strategy: str = "bo"  # one of STRATEGIES
     max_evaluations: int = 15  # K_E, seed points included
     seed_points: int = 3  # K_S
-    acquisition: str = "ei_plus"  # K_A
+    acquisition: str = "ei_plus"  # K_A, one of ACQUISITIONS
     deterministic: bool = False  # K_D
-    repeats: int = 3  # runs averaged per point
-    exploration_ratio: float = 0.5  # EI-plus over-exploitation threshold
+    repeats: int = 3  # valid runs averaged per point
+    max_retries: int = 2  # re-runs of a failed run (blow-up, lost link) before the point counts as failed
+    confirm_repeats: int = 3  # fresh runs at the recommended point at the end; 0 skips them
+    exploration_ratio: float = 0.5  # EI-plus over-exploitation threshold t_σ
+    incumbent: str = "posterior_mean"  # EI's incumbent, one of INCUMBENTS (MATLAB: posterior mean)
+    noise: str = "fitted"  # one of NOISE_MODELS (MATLAB: one fitted noise level)
+
+
+# The option names the optimizer implements (allibot/optim/strategy.py maps each to its code).
+STRATEGIES = ("bo", "sobol", "random")  # bo: K_S Sobol points then the GP; sobol / random: baselines
+ACQUISITIONS = ("ei_plus", "ei", "nei", "ucb", "pi")
+INCUMBENTS = ("posterior_mean", "observed")  # best posterior mean at the sampled points, or best observed
+NOISE_MODELS = ("fitted", "measured")  # one homoscedastic noise level fitted, or each point's SEM
 
 
 @dataclass

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
+from allibot.config.schema import ACQUISITIONS, INCUMBENTS, NOISE_MODELS, STRATEGIES
 from allibot.errors import ConfigError
 from allibot.results import read_mode
 
 MODES = ("optimize", "evaluate")
 MAX_SLOPE_DEG = 15.0
-ACQUISITIONS = ("ei_plus", "ei", "nei", "ucb", "pi")
-STRATEGIES = ("bo", "sobol", "random")
 # What MLflow can store runs in: its file and database stores, and a tracking server.
 TRACKING_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql", "file", "http", "https", "databricks")
 
@@ -106,6 +105,12 @@ def _validate_optimizer(opt: DictConfig) -> None:
     )
     _require(opt.exploration_ratio > 0, f"optimizer.exploration_ratio: {opt.exploration_ratio} must be > 0")
     _require(opt.repeats >= 1, f"optimizer.repeats: {opt.repeats} must be a whole number >= 1")
+    _require(opt.max_retries >= 0, f"optimizer.max_retries: {opt.max_retries} must be a whole number >= 0")
+    _require(
+        opt.confirm_repeats >= 0, f"optimizer.confirm_repeats: {opt.confirm_repeats} must be a whole number >= 0"
+    )
+    for key, allowed in (("incumbent", INCUMBENTS), ("noise", NOISE_MODELS)):
+        _require(opt[key] in allowed, f"optimizer.{key}: '{opt[key]}' is unknown; allowed: {', '.join(allowed)}")
     _require(opt.max_evaluations >= 1, f"optimizer.max_evaluations: {opt.max_evaluations} must be >= 1")
     _require(opt.seed_points >= 1, f"optimizer.seed_points: {opt.seed_points} must be >= 1")
     _require(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from pathlib import Path
 
@@ -12,10 +13,11 @@ from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
 from allibot.logs import adopt_library_loggers
-from allibot.optim.strategy import build_strategy
-from allibot.results import OptimizationResult, PointSummary, TrialStatus
+from allibot.optim.strategy import GP_NODE, build_strategy
+from allibot.results import ModelBest, OptimizationResult, PointSummary, TrialStatus
 
 OBJECTIVE = "speed_cm_s"
+FAILED_SPEED_CM_S = 0.0  # what the GP is told of a point whose runs kept failing
 AX_EXPERIMENT_FILE = "ax_experiment.json"
 
 
@@ -24,6 +26,10 @@ def quiet_ax() -> None:
     GPyTorch warn on every optimizer restart and on the tiny noise of near-identical
     repeats. Our own progress lines say what matters."""
     adopt_library_loggers()
+    # With few points Ax's cross-validation calls most fits unreliable and its best-point
+    # search then falls back on the raw data: expected, and ``best_model`` records the result.
+    for name in ("ax.adapter.cross_validation", "ax.service.utils.best_point"):
+        logging.getLogger(name).setLevel(logging.ERROR)
     for name in ("botorch", "gpytorch", "linear_operator"):
         logging.getLogger(name).setLevel(logging.WARNING)
     warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"botorch\..*")
@@ -52,12 +58,15 @@ class AxLoop:
         self.client.set_generation_strategy(self.strategy)
         self.names = list(space)
 
-    def observation(self, point: PointSummary) -> tuple[float, float] | float:
-        """Mean speed and its standard error; noise-free with K_D (``optimizer.deterministic``)."""
-        mean = point.mean_speed_cm_s
+    def observation(self, mean: float, sem: float | None) -> tuple[float, float] | float:
+        """What Ax is told of a point: its mean speed, with the standard error for
+        ``optimizer.noise=measured``, noise-free with K_D (``optimizer.deterministic``), or
+        alone (``fitted``, MATLAB's way: the GP fits one noise level to all points)."""
         if self.opt.deterministic:
             return (mean, 0.0)
-        return (mean, point.sem_cm_s) if point.sem_cm_s is not None else mean
+        if self.opt.noise == "measured" and sem is not None:
+            return (mean, sem)
+        return mean
 
     def tuned(self, params: dict[str, float]) -> dict[str, float]:
         return {n: float(params[n]) for n in self.names}
@@ -70,11 +79,18 @@ class AxLoop:
         ((index, params),) = self.client.get_next_trials(max_trials=1).items()
         return index, {k: float(v) for k, v in params.items()}, self.strategy.current_node_name
 
-    def tell(self, index: int, point: PointSummary) -> None:
-        if point.mean_speed_cm_s is None:
-            self.client.mark_trial_failed(trial_index=index, failed_reason=point.reason or "no speed")
+    def tell(self, index: int, point: PointSummary, generator: str = "") -> None:
+        """A measured point, or a failed one: a failed seed point is replaced (Ax ``FAILED``, so
+        the GP starts from K_S points with data, as MATLAB's does); a failed GP point is an
+        outcome the GP learns from, as bayesopt models its errors: no progress, 0 cm/s."""
+        if point.mean_speed_cm_s is not None:
+            value = self.observation(point.mean_speed_cm_s, point.sem_cm_s)
+        elif generator == GP_NODE:
+            value = self.observation(FAILED_SPEED_CM_S, None)
         else:
-            self.client.complete_trial(trial_index=index, raw_data={OBJECTIVE: self.observation(point)})
+            self.client.mark_trial_failed(trial_index=index, failed_reason=point.reason or "no speed")
+            return
+        self.client.complete_trial(trial_index=index, raw_data={OBJECTIVE: value})
 
     def abandon(self, index: int, reason: str) -> None:
         """An interrupted trial was never measured: its point is dropped, neither data nor pending.
@@ -95,8 +111,17 @@ class AxLoop:
             if trial.status == TrialStatus.ABANDONED:
                 self.abandon(index, trial.reason or "interrupted")
             else:
-                self.tell(index, trial)
+                self.tell(index, trial, trial.generator)
             trial.index = index
+
+    def best_model(self) -> ModelBest | None:
+        """The sampled point the GP predicts best, with its prediction; None without a model
+        (the comparison strategies)."""
+        if self.opt.strategy != "bo":
+            return None
+        params, prediction, index, _ = self.client.get_best_parameterization(use_model_predictions=True)
+        mean, sem = prediction.get(OBJECTIVE, (None, None))
+        return ModelBest(int(index), self.tuned(params), _finite(mean), _finite(sem))
 
     def save(self, run_dir: Path) -> Path:
         """The Ax client's snapshot (experiment and generation strategy), loadable with
@@ -106,3 +131,7 @@ class AxLoop:
         self.client.save_to_json_file(str(tmp))
         tmp.replace(path)
         return path
+
+
+def _finite(value: float | None) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None

@@ -97,7 +97,27 @@ class RunRecord:
         done = self.result.completed_trials()
         if not done:
             return
-        best = max(done, key=lambda t: t.mean_speed_cm_s)
-        self.result.best = Best(best.index, best.params, best.mean_speed_cm_s, best.sem_cm_s)
-        baseline = self.result.baseline.speed_cm_s if self.result.baseline else None
-        self.result.improvement_factor = best.mean_speed_cm_s / baseline if baseline else None
+        # Reaching the goal first: a fast point that times out is not better than one that arrives.
+        best = max(done, key=lambda t: (reach_tier(t), t.mean_speed_cm_s))
+        self.result.best = Best(
+            best.index, best.params, best.mean_speed_cm_s, best.sem_cm_s, best.reached, len(best.episode_statuses)
+        )
+        baseline = self.result.baseline
+        speed = baseline.speed_cm_s if baseline else None
+        self.result.improvement_factor = best.mean_speed_cm_s / speed if speed else None
+        self.result.improvement_note = improvement_note(baseline, best) if speed else ""
+
+
+def reach_tier(point: PointSummary) -> int:
+    """2: every run reached the goal; 1: some did; 0: none did."""
+    runs = len(point.episode_statuses)
+    return 2 if runs and point.reached == runs else (1 if point.reached else 0)
+
+
+def improvement_note(baseline: PointSummary, best: PointSummary) -> str:
+    """What the improvement factor compares, when it is not goal-reaching runs on both sides."""
+    if baseline.reached == 0:
+        return "the baseline never reached the goal: the factor compares against its progress speed"
+    if reach_tier(baseline) < 2 or reach_tier(best) < 2:
+        return "not every run of the baseline and the best reached the goal"
+    return ""

@@ -29,8 +29,11 @@ from allibot.results import (
     CONFIG_FILE,
     LOG_FILE,
     Baseline,
+    Best,
+    Confirmation,
     Header,
     OptimizationResult,
+    PointSummary,
     RunStatus,
     Trial,
     TrialStatus,
@@ -40,6 +43,14 @@ from allibot.tracking.plots import convergence_plot, trajectory_plot
 from allibot.tracking.store import resolve_uri
 
 TRAJECTORY_DIR = "trajectories"
+CONFIRMATION_POINT = 10_000  # the confirmation runs' seeds differ from every trial's
+
+
+def reached(point: PointSummary | Best) -> str:
+    """``2/3``: runs of the point that reached the goal."""
+    if isinstance(point, Best):
+        return f"{point.reached}/{point.runs}"
+    return f"{point.reached}/{len(point.episode_statuses)}"
 
 
 def git_commit() -> str:
@@ -93,6 +104,8 @@ class Optimization:
                 while self.record.used_budget() < self.budget:
                     self.interrupts.checkpoint()
                     self._trial()
+                self.interrupts.checkpoint()
+                self._recommend_and_confirm()
                 self.result.status = RunStatus.COMPLETED
                 self._doing = "writing the summary"
                 self._finish()
@@ -178,6 +191,11 @@ class Optimization:
         pending = self.result.baseline_mlflow_run_id
         if self.result.baseline is None and pending:
             self.tracker.kill_child(pending, "interrupted; baseline run again after resume")
+        confirmation = self.result.confirmation
+        if confirmation is not None and confirmation.status == TrialStatus.RUNNING:
+            if confirmation.mlflow_run_id:
+                self.tracker.kill_child(confirmation.mlflow_run_id, "interrupted; confirmed again after resume")
+            self.result.confirmation = None
         self.tracker.reopen_parent(self.result.mlflow_run_id)
 
     def _mirror_record(self) -> None:
@@ -242,7 +260,7 @@ class Optimization:
                 ),
             )
         summary = point.summary()
-        self.ax.tell(index, summary)
+        self.ax.tell(index, summary, node)
         self.record.finish_trial(trial, summary)
         self.tracker.finish_child(run_id, trial, trial.status)
         self._save_trajectories(f"trial-{index:03d}", point)
@@ -254,6 +272,46 @@ class Optimization:
             f"trial {n}/{self.budget} [{node}] {format_params(tuned)}: {format_speed(summary.mean_speed_cm_s)}"
             + (f" ({trial.status}: {summary.reason})" if trial.status == TrialStatus.FAILED else "")
             + f"; best {format_speed(best.speed_cm_s if best else None)}"
+        )
+
+    def _recommend_and_confirm(self) -> None:
+        """The model's best point, then ``optimizer.confirm_repeats`` fresh runs at it.
+
+        The highest of many noisy means is biased upward (the winner's curse): the
+        confirmed speed is the honest figure for the recommended gait (docs/optimizer.md)."""
+        self._doing = "recommending a point"
+        result = self.result
+        if result.best_model is None:
+            result.best_model = self.ax.best_model()
+            self.record.save()
+        repeats = int(self.cfg.optimizer.confirm_repeats)
+        done = result.confirmation is not None and result.confirmation.status != TrialStatus.RUNNING
+        if repeats == 0 or done or (result.best_model is None and result.best is None):
+            return
+        source, tuned = (
+            ("best_model", result.best_model.params) if result.best_model else ("best", result.best.params)
+        )
+        params = self.experiment.params_with(tuned)
+        run_id = self.tracker.start_child("confirmation", params, {"trial": "confirmation", "source": source})
+        result.confirmation = Confirmation(params=params, source=source, mlflow_run_id=run_id)
+        self.record.save()
+        self._current = (None, run_id)
+        self._doing = "confirming the recommended point"
+        self.progress.update(f"confirming {format_params(tuned)} ({source}), {repeats} run(s) ...")
+        with self.interrupts.interruptible():
+            point = self.experiment.evaluate_point(params, repeats, point=CONFIRMATION_POINT)
+        summary = point.summary()
+        for name, value in vars(summary).items():
+            setattr(result.confirmation, name, value)
+        result.confirmation.status = TrialStatus.FAILED if point.failed else TrialStatus.COMPLETED
+        self.record.save()
+        self.tracker.finish_child(run_id, result.confirmation, result.confirmation.status)
+        self._save_trajectories("confirmation", point)
+        self._current = None
+        self.progress.log(
+            f"confirmed {format_params(tuned)} ({source}): {format_speed(summary.mean_speed_cm_s)}"
+            + (f" ± {summary.sem_cm_s:.2f}" if summary.sem_cm_s is not None else "")
+            + f" ({reached(summary)} reached)"
         )
 
     def _save_trajectories(self, name: str, point: PointResult) -> None:
@@ -282,11 +340,21 @@ class Optimization:
             )
         self.record.save()
         ax_file = self.ax.save(self.run_dir)
+        confirmation, model = result.confirmation, result.best_model
         summary = {
             "best_speed_cm_s": best.speed_cm_s if best else None,
+            "best_reached_goal_fraction": best.reached / best.runs if best and best.runs else None,
             "baseline_speed_cm_s": baseline,
+            "baseline_reached_goal_fraction": (
+                result.baseline.reached / len(result.baseline.episode_statuses)
+                if result.baseline and result.baseline.episode_statuses
+                else None
+            ),
             "improvement_factor": result.improvement_factor,
             "completed_trials": float(sum(t.status == TrialStatus.COMPLETED for t in result.trials)),
+            "best_model_predicted_speed_cm_s": model.predicted_speed_cm_s if model else None,
+            "confirmed_speed_cm_s": confirmation.mean_speed_cm_s if confirmation else None,
+            "confirmed_sem_cm_s": confirmation.sem_cm_s if confirmation else None,
         }
         self.tracker.finish_parent(
             summary,
@@ -295,10 +363,14 @@ class Optimization:
         )
         factor = result.improvement_factor
         self.progress.log(
-            f"best {format_speed(best.speed_cm_s if best else None)}"
-            + (f" at {format_params(self.ax.tuned(best.params))}" if best else "")
+            f"best observed {format_speed(best.speed_cm_s if best else None)}"
+            + (f" ({reached(best)} reached) at {format_params(self.ax.tuned(best.params))}" if best else "")
+            + (f"; model's best {format_params(model.params)}" if model else "")
+            + (f"; confirmed {format_speed(confirmation.mean_speed_cm_s)}" if confirmation else "")
             + f"; baseline {format_speed(baseline)}"
+            + (f" ({reached(result.baseline)} reached)" if result.baseline else "")
             + (f"; improvement {factor:.2f}x" if factor else "")
+            + (f" ({result.improvement_note})" if result.improvement_note else "")
             + f"; wrote {self.record.path}; MLflow run {result.mlflow_run_id}"
         )
 

@@ -18,9 +18,10 @@ from botorch.acquisition import (
 )
 from botorch.models import SingleTaskGP
 
+from allibot.config.schema import ACQUISITIONS, STRATEGIES
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 
-ACQUISITIONS = {
+ACQUISITION_CLASSES = {
     "ei_plus": LogExpectedImprovement,
     "ei": LogExpectedImprovement,
     "nei": qLogNoisyExpectedImprovement,
@@ -29,8 +30,12 @@ ACQUISITIONS = {
 }
 # Ax's JSON store knows only some BoTorch classes: without these, saving the experiment
 # after the first UCB or PI trial failed (ax_experiment.json is written after every trial).
-for _acqf in ACQUISITIONS.values():
+assert tuple(ACQUISITION_CLASSES) == ACQUISITIONS  # the names the config accepts, each implemented
+for _acqf in ACQUISITION_CLASSES.values():
     register_acquisition_function(_acqf)
+
+
+SOBOL_NODE, GP_NODE = "Sobol", "GP"  # the generation nodes' names, as the record's trials show them
 
 
 def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
@@ -50,7 +55,7 @@ def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
             )
         )
     return GenerationNode(
-        name="Sobol",
+        name=SOBOL_NODE,
         generator_specs=[GeneratorSpec(generator_enum=Generators.SOBOL, generator_kwargs={"seed": seed})],
         transition_criteria=transitions,
         should_deduplicate=True,
@@ -67,13 +72,13 @@ def gp_node(acquisition: str, dims: int, exploration_ratio: float) -> Generation
     )
     kwargs = {
         "surrogate_spec": SurrogateSpec(model_configs=[model]),
-        "botorch_acqf_class": ACQUISITIONS[acquisition],
+        "botorch_acqf_class": ACQUISITION_CLASSES[acquisition],
     }
     if acquisition == "ei_plus":
         kwargs["acquisition_class"] = ExpectedImprovementPlus
         kwargs["acquisition_options"] = {"exploration_ratio": exploration_ratio}
     return GenerationNode(
-        name="GP",
+        name=GP_NODE,
         generator_specs=[GeneratorSpec(generator_enum=Generators.BOTORCH_MODULAR, generator_kwargs=kwargs)],
         # A noisy objective may be sampled twice at one point; EI-plus itself moves off an
         # over-exploited one. Deduplication would silently swap in a Sobol point instead.
@@ -86,7 +91,7 @@ def build_strategy(
 ) -> GenerationStrategy:
     """``strategy``: ``bo`` (Sobol then GP), ``sobol`` or ``random`` (the comparison baselines)."""
     if strategy == "bo":
-        nodes = [sobol_node(n_seed, seed, then="GP"), gp_node(acquisition, dims, exploration_ratio)]
+        nodes = [sobol_node(n_seed, seed, then=GP_NODE), gp_node(acquisition, dims, exploration_ratio)]
         return GenerationStrategy(name=f"Sobol+GP:{acquisition}", nodes=nodes)
     if strategy == "sobol":
         return GenerationStrategy(name="Sobol", nodes=[sobol_node(n_seed, seed, then=None)])
@@ -97,4 +102,4 @@ def build_strategy(
             should_deduplicate=True,
         )
         return GenerationStrategy(name="Random", nodes=[node])
-    raise ValueError(f"optimizer.strategy: '{strategy}' is unknown; allowed: bo, sobol, random")
+    raise ValueError(f"optimizer.strategy: '{strategy}' is unknown; allowed: {', '.join(STRATEGIES)}")
