@@ -46,6 +46,11 @@ class Tracked:
         return self.result.best.speed_cm_s if self.result.best else None
 
     @property
+    def confirmed_speed(self) -> float | None:
+        confirmation = self.result.confirmation
+        return confirmation.mean_speed_cm_s if confirmation else None
+
+    @property
     def baseline_speed(self) -> float | None:
         return self.result.baseline.speed_cm_s if self.result.baseline else None
 
@@ -179,11 +184,18 @@ def speed_per_terrain(results: list[Tracked], out: Path) -> list[str] | None:
     fig.tight_layout()
     fig.savefig(out / FIGURES[2])
     plt.close(fig)
-    rows = ["| case | gait | baseline (cm/s) | tuned (cm/s) | improvement | runs |", "|---|---|---|---|---|---|"]
-    rows += [
-        f"| {label} | {k[2]} | {h[0]:.2f} | {b[0]:.2f} | {b[0] / h[0]:.2f}x | {len(cases[k])} |"
-        for label, k, b, h in zip(labels, keys, best, base, strict=True)
+    rows = [
+        "| case | gait | baseline (cm/s) | tuned (cm/s) | confirmed (cm/s) | improvement | reached | runs |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    for label, k, b, h in zip(labels, keys, best, base, strict=True):
+        confirmed = [r.confirmed_speed for r in cases[k] if r.confirmed_speed is not None]
+        reached = sum(r.result.best.reached for r in cases[k]), sum(r.result.best.runs for r in cases[k])
+        rows.append(
+            f"| {label} | {k[2]} | {h[0]:.2f} | {b[0]:.2f} | "
+            + (f"{statistics.mean(confirmed):.2f}" if confirmed else "-")
+            + f" | {b[0] / h[0]:.2f}x | {reached[0]}/{reached[1]} | {len(cases[k])} |"
+        )
     return [f"## Speed per terrain\n\n![]({FIGURES[2]})\n", *rows]
 
 

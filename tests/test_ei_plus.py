@@ -80,3 +80,62 @@ def test_rule_fires_inside_an_ax_run_that_keeps_sampling_one_corner(caplog):
         ((index, p),) = client.get_next_trials(max_trials=1).items()
         client.complete_trial(trial_index=index, raw_data={"f": (p["a"] + p["b"], 0.05)})
     assert "over-exploiting point re-chosen" in caplog.text
+
+
+def test_the_inflation_schedule_is_n_then_ten_times_more_five_times_at_most():
+    from allibot.optim.ei_plus import inflation_factors
+
+    assert inflation_factors(7) == [7.0, 70.0, 700.0, 7000.0, 70000.0]
+
+
+def test_the_incumbent_is_the_best_posterior_mean_at_the_sampled_points():
+    from allibot.optim.ei_plus import best_posterior_mean
+
+    model = gp(noise=0.5)
+    x = model.train_inputs[0]
+    with torch.no_grad():
+        means = model.posterior(x).mean.squeeze(-1)
+    assert best_posterior_mean(model, x) == pytest.approx(float(means.max()))
+    assert best_posterior_mean(model, x) < float(model.train_targets.max())  # shrunk below the luckiest sample
+
+
+def test_a_re_choice_moves_off_the_over_exploited_point_and_is_counted(caplog):
+    """A linear objective with noise keeps EI at one corner; EI-plus's retries must leave it."""
+    from ax.api.client import Client
+    from ax.api.configs import RangeParameterConfig
+
+    from allibot.optim.ax_loop import quiet_ax
+    from allibot.optim.ei_plus import ExpectedImprovementPlus, inflation_factors
+    from allibot.optim.strategy import build_strategy
+
+    quiet_ax()
+    fired: list[tuple[int, list[float]]] = []
+    optimize = ExpectedImprovementPlus.optimize
+
+    def spy(self, *args, **kwargs):
+        out = optimize(self, *args, **kwargs)
+        moved = [float((out[0] - r).abs().max()) for r in self.rejected]
+        fired.append((self.retries, list(self.factors), int(self.X_observed.shape[0]), moved))
+        return out
+
+    ExpectedImprovementPlus.optimize = spy
+    try:
+        client = Client(random_seed=0)
+        client.configure_experiment(
+            parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=(0.0, 1.0)) for n in "ab"]
+        )
+        client.configure_optimization(objective="f")
+        client.set_generation_strategy(build_strategy("bo", "ei_plus", 3, 2, 0, 0.5))
+        caplog.set_level(logging.INFO, logger="allibot.optim.ei_plus")
+        for _ in range(12):
+            ((index, p),) = client.get_next_trials(max_trials=1).items()
+            client.complete_trial(trial_index=index, raw_data={"f": p["a"] + p["b"] + 0.05 * (index % 3 - 1)})
+    finally:
+        ExpectedImprovementPlus.optimize = optimize
+    retried = [entry for entry in fired if entry[0]]
+    assert retried, "the rule never fired"
+    for retries, factors, n, moved in retried:
+        assert factors == inflation_factors(n)[:retries] and retries <= 5
+        if retries < 5:  # accepted because it no longer over-exploits: away from the first, rejected choice
+            assert moved[0] > 1e-3, moved
+    assert f"re-chosen {retried[0][0]} time(s)" in caplog.text

@@ -54,6 +54,7 @@ class AxLoop:
             len(space),
             int(cfg.seed),
             float(self.opt.exploration_ratio),
+            self.opt.incumbent,
         )
         self.client.set_generation_strategy(self.strategy)
         self.names = list(space)

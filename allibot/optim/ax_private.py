@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 from ax.generators.torch.botorch_modular.acquisition import Acquisition
 from botorch.models.model import Model
@@ -23,16 +24,18 @@ def acquisition_model(acquisition: Acquisition) -> Model:
 
 
 @contextmanager
-def acquisition_on(acquisition: Acquisition, model: Model) -> Iterator[None]:
-    """Within the block, ``acquisition`` optimizes its acquisition function built on ``model``.
+def acquisition_on(acquisition: Acquisition, model: Model, **acqf_options: Any) -> Iterator[None]:
+    """Within the block, ``acquisition`` optimizes its acquisition function built on ``model``
+    (with ``acqf_options`` added to the BoTorch options, e.g. ``best_f``).
 
     Both the model and the BoTorch acquisition function are restored afterwards, so a
     re-choice with an inflated kernel leaves nothing inflated behind."""
     saved_model, saved_acqf = acquisition._model, acquisition.acqf
-    acqf_class, acqf_options = acquisition.botorch_acqf_classes_with_options[0]
+    acqf_class, options = acquisition.botorch_acqf_classes_with_options[0]
     acquisition._model = model
     try:
-        acquisition.acqf = acquisition._construct_botorch_acquisition(acqf_class, acqf_options, model)
+        options = {**options, **acqf_options}
+        acquisition.acqf = acquisition._construct_botorch_acquisition(acqf_class, options, model)
         yield
     finally:
         acquisition._model, acquisition.acqf = saved_model, saved_acqf

@@ -32,6 +32,17 @@ MAX_RETRIES = 5
 RETRY_FACTOR = 10.0
 
 
+def inflation_factors(n_observed: int) -> list[float]:
+    """MATLAB's schedule: the signal variance times N (observations), then 10 N, 100 N, ...: five at most."""
+    return [float(n_observed) * RETRY_FACTOR**k for k in range(MAX_RETRIES)]
+
+
+def best_posterior_mean(model: Model, x_observed: torch.Tensor) -> float:
+    """MATLAB's EI incumbent: the best posterior mean over the sampled points (speed is maximized)."""
+    with torch.no_grad():
+        return float(model.posterior(x_observed).mean.max())
+
+
 def posterior_and_noise_std(model: Model, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """σ_Q(x) of the latent function and the observation-noise σ, on the model's output scale."""
     with torch.no_grad():
@@ -59,23 +70,40 @@ def with_inflated_signal_variance(model: Model, factor: float) -> Model:
 
 
 class ExpectedImprovementPlus(Acquisition):
-    """Ax ``Acquisition`` that applies the EI-plus over-exploitation rule around EI."""
+    """Ax ``Acquisition`` that applies the EI-plus over-exploitation rule around EI.
+
+    Options: ``exploration_ratio`` (t_σ) and ``incumbent``: ``posterior_mean`` (MATLAB's:
+    EI improves on the best posterior mean at the sampled points) or ``observed`` (BoTorch's
+    default: the best observed value)."""
 
     #: how often the rule fired in the last ``optimize`` call (for logs and tests)
     retries: int = 0
+    #: the signal-variance factors used in the last call, in order
+    factors: list[float] = []
+    #: the over-exploiting candidates the last call re-chose away from
+    rejected: list[torch.Tensor] = []
 
     def optimize(self, n: int, search_space_digest: Any, **kwargs: Any):
         ratio = float(self.options.get("exploration_ratio", 0.5))
-        candidates, values, weights = super().optimize(n, search_space_digest, **kwargs)
         base_model = acquisition_model(self)
         n_observed = 0 if self.X_observed is None else int(self.X_observed.shape[0])
-        factor = float(max(n_observed, 2))
-        self.retries = 0
-        while self.retries < MAX_RETRIES and over_exploiting(base_model, candidates, ratio):
+
+        def choose(model: Model):
+            extra = {}
+            if self.options.get("incumbent", "posterior_mean") == "posterior_mean" and n_observed:
+                extra["best_f"] = best_posterior_mean(model, self.X_observed)
+            with acquisition_on(self, model, **extra):
+                return super(ExpectedImprovementPlus, self).optimize(n, search_space_digest, **kwargs)
+
+        candidates, values, weights = choose(base_model)
+        self.retries, self.factors, self.rejected = 0, [], []
+        for factor in inflation_factors(n_observed):
+            if not over_exploiting(base_model, candidates, ratio):
+                break
             self.retries += 1
-            with acquisition_on(self, with_inflated_signal_variance(base_model, factor)):
-                candidates, values, weights = super().optimize(n, search_space_digest, **kwargs)
-            factor *= RETRY_FACTOR
+            self.factors.append(factor)
+            self.rejected.append(candidates.detach().clone())
+            candidates, values, weights = choose(with_inflated_signal_variance(base_model, factor))
         if self.retries:
             logger.info("EI-plus: over-exploiting point re-chosen %d time(s)", self.retries)
         return candidates, values, weights

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from ax.adapter.registry import Generators
 from ax.core.trial_status import TrialStatus
 from ax.generation_strategy.generation_strategy import GenerationNode, GenerationStrategy
@@ -17,6 +19,7 @@ from botorch.acquisition import (
     qLogNoisyExpectedImprovement,
 )
 from botorch.models import SingleTaskGP
+from gpytorch.priors import GammaPrior, LogNormalPrior
 
 from allibot.config.schema import ACQUISITIONS, STRATEGIES
 from allibot.optim.ei_plus import ExpectedImprovementPlus
@@ -62,12 +65,25 @@ def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
     )
 
 
-def gp_node(acquisition: str, dims: int, exploration_ratio: float) -> GenerationNode:
-    # bayesopt's GP: ARD Matérn 5/2 times a signal variance.
+def gp_node(
+    acquisition: str, dims: int, exploration_ratio: float, incumbent: str = "posterior_mean", priors: bool = True
+) -> GenerationNode:
+    """bayesopt's GP, ARD Matérn 5/2 times a signal variance, with weak priors on both.
+
+    Without priors the maximum-likelihood length-scales degenerate on a handful of points
+    (some at 10²-10³, the parameter ignored; others at 0.08 of the box), and on 5-D gaits the
+    GP stays stuck near the baseline. The priors are BoTorch's: a log-normal length-scale
+    prior whose median grows with √d (Hvarfner et al. 2024) and a Gamma(2, 0.15) signal
+    variance (docs/optimizer.md, "Surrogate").
+    """
+    options: dict = {"ard_num_dims": dims}
+    if priors:
+        options["lengthscale_prior"] = LogNormalPrior(loc=math.sqrt(2) + math.log(dims) / 2, scale=math.sqrt(3))
+        options["outputscale_prior"] = GammaPrior(2.0, 0.15)
     model = ModelConfig(
         botorch_model_class=SingleTaskGP,
         covar_module_class=ScaleMaternKernel,
-        covar_module_options={"ard_num_dims": dims},
+        covar_module_options=options,
         name="matern52",
     )
     kwargs = {
@@ -76,7 +92,7 @@ def gp_node(acquisition: str, dims: int, exploration_ratio: float) -> Generation
     }
     if acquisition == "ei_plus":
         kwargs["acquisition_class"] = ExpectedImprovementPlus
-        kwargs["acquisition_options"] = {"exploration_ratio": exploration_ratio}
+        kwargs["acquisition_options"] = {"exploration_ratio": exploration_ratio, "incumbent": incumbent}
     return GenerationNode(
         name=GP_NODE,
         generator_specs=[GeneratorSpec(generator_enum=Generators.BOTORCH_MODULAR, generator_kwargs=kwargs)],
@@ -87,11 +103,19 @@ def gp_node(acquisition: str, dims: int, exploration_ratio: float) -> Generation
 
 
 def build_strategy(
-    strategy: str, acquisition: str, n_seed: int, dims: int, seed: int, exploration_ratio: float
+    strategy: str,
+    acquisition: str,
+    n_seed: int,
+    dims: int,
+    seed: int,
+    exploration_ratio: float,
+    incumbent: str = "posterior_mean",
+    priors: bool = True,
 ) -> GenerationStrategy:
     """``strategy``: ``bo`` (Sobol then GP), ``sobol`` or ``random`` (the comparison baselines)."""
     if strategy == "bo":
-        nodes = [sobol_node(n_seed, seed, then=GP_NODE), gp_node(acquisition, dims, exploration_ratio)]
+        gp = gp_node(acquisition, dims, exploration_ratio, incumbent, priors)
+        nodes = [sobol_node(n_seed, seed, then=GP_NODE), gp]
         return GenerationStrategy(name=f"Sobol+GP:{acquisition}", nodes=nodes)
     if strategy == "sobol":
         return GenerationStrategy(name="Sobol", nodes=[sobol_node(n_seed, seed, then=None)])
