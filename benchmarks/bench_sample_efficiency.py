@@ -24,6 +24,7 @@ from allibot.config import compose_config
 from allibot.experiment import Experiment
 from allibot.optim.run import run_optimize
 from allibot.progress import Progress
+from allibot.results import OptimizationResult
 
 STRATEGIES = {
     "ei_plus": ["optimizer=ei_plus"],
@@ -55,13 +56,9 @@ def reference_speed(points: int, repeats: int) -> tuple[float, dict[str, float]]
     return best, best_params
 
 
-def best_so_far(result: dict) -> list[float]:
-    best, out = 0.0, []
-    for t in result["trials"]:
-        if t["status"] == "completed" and t["mean_speed_cm_s"] is not None:
-            best = max(best, t["mean_speed_cm_s"])
-        out.append(best)
-    return out
+def best_so_far(result: OptimizationResult) -> list[float]:
+    """The record's best-so-far, 0 before the first completed trial."""
+    return [b or 0.0 for b in result.best_so_far()]
 
 
 def main() -> None:
