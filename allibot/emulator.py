@@ -150,8 +150,10 @@ class EmulatedRobot:
             self.estops += m.type is Type.ESTOP
             self.targets = np.zeros(12)
             self.close_run()
+            # The 'operator' puts it back at the start before the robot acknowledges, so every
+            # frame the host sees after the ack shows the robot at the start.
+            self.obs = self.backend.reset(len(self.truth))
             self.send(ack)
-            self.obs = self.backend.reset(len(self.truth))  # the 'operator' puts it back at the start
         elif m.type is Type.HEARTBEAT:
             self.send(ack)
         elif m.type is Type.ERROR_ANGLE:

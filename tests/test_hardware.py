@@ -87,8 +87,9 @@ def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(em
     assert result["backend"] == "robot" and len(result["trials"]) == 4
     assert all(t["status"] == "completed" for t in result["trials"])
     measured = [result["baseline"]["speeds_cm_s"][0]] + [t["speeds_cm_s"][0] for t in result["trials"]]
+    measured += result["confirmation"]["speeds_cm_s"]  # the recommended point's fresh runs, 3 by default
     runs = truth(emulator)["runs"][before:]
-    assert len(runs) == 5 and all(r["reached_t"] is not None for r in runs)
+    assert len(runs) == 5 + 3 and all(r["reached_t"] is not None for r in runs)
     for camera, true in zip(measured, (r["speed_cm_s"] for r in runs), strict=True):
         assert camera == pytest.approx(true, rel=0.05)
 
@@ -109,8 +110,9 @@ def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
     out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads((tmp_path / "run" / "result.json").read_text())
-    (failed,) = result["retried_reasons"]  # the faulted run, kept with its reason, then run again
-    assert failed.startswith("failed: ") and reason in failed
+    # The faulted run, kept with its reason, then run again (twice if the fault outlasts the first retry).
+    failed = result["retried_reasons"]
+    assert failed and all(f.startswith("failed: ") and reason in f for f in failed), failed
     assert result["episode_statuses"] == ["reached"] and result["speeds_cm_s"][0] > 0
 
 

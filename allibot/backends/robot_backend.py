@@ -105,6 +105,9 @@ class RobotBackend(Backend):
                 return Observation(0.0, None, None, fault="run skipped by the operator")
         self._run_start = time.monotonic()  # observation times count from here until the run begins
         self._last_seen = None
+        # Only a frame taken after this moment shows where the robot now stands: one from the
+        # end of the last run would start this run at the goal.
+        self.camera.wait_newer(self._run_start, timeout_s=self.config.max_frame_age_s)
         deadline = self._run_start + 5.0
         while True:  # wait for a frame that shows both markers
             obs = self._observe_frame(time.monotonic())
