@@ -170,6 +170,10 @@ class EmulatedRobot:
         if self._run is not None:
             run, self._run = self._run, None
             start = np.array(run["start_xy"])
+            run["end_t"], run["end_xy"] = self.backend_time(), self.centroid().tolist()
+            # How far from the goal the run really ended: the host stops on its camera's view,
+            # which may see the goal reached a millimetre before the true centroid is inside r.
+            run["final_distance_m"] = float(np.linalg.norm(self.centroid() - self.goal))
             if run["reached_t"] is not None:
                 run["speed_cm_s"] = (
                     100 * float(np.linalg.norm(self.goal - start)) / (run["reached_t"] - run["start_t"])

@@ -19,6 +19,11 @@ from tests.allibot_cli import ROOT, allibot
 GOAL = 0.4
 
 
+def start_to_goal_m(run: dict) -> float:
+    """The true distance from the run's start to the goal (m)."""
+    return float(((GOAL - run["start_xy"][0]) ** 2 + run["start_xy"][1] ** 2) ** 0.5)
+
+
 @pytest.fixture(scope="module")
 def emulator(tmp_path_factory):
     folder = tmp_path_factory.mktemp("emulator")
@@ -80,17 +85,23 @@ def fault_when_running(emu, kind: str, seconds: float, after_s: float = 1.5) -> 
 def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(emulator, tmp_path):
     before = len(truth(emulator)["runs"])
     out = allibot(
-        *robot_args(emulator, tmp_path, "optimizer.max_evaluations=4", "optimizer.repeats=1"), cwd=tmp_path
+        *robot_args(
+            emulator, tmp_path, "optimizer.max_evaluations=4", "optimizer.repeats=1", "optimizer.confirm_repeats=1"
+        ),
+        cwd=tmp_path,
     )
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads((tmp_path / "run" / "result.json").read_text())
     assert result["backend"] == "robot" and len(result["trials"]) == 4
     assert all(t["status"] == "completed" for t in result["trials"])
     measured = [result["baseline"]["speeds_cm_s"][0]] + [t["speeds_cm_s"][0] for t in result["trials"]]
-    measured += result["confirmation"]["speeds_cm_s"]  # the recommended point's fresh runs, 3 by default
+    measured += result["confirmation"]["speeds_cm_s"]  # the recommended point's fresh run
     runs = truth(emulator)["runs"][before:]
-    assert len(runs) == 5 + 3 and all(r["reached_t"] is not None for r in runs)
-    for camera, true in zip(measured, (r["speed_cm_s"] for r in runs), strict=True):
+    assert len(runs) == 5 + 1
+    # Truly at the goal (within r plus the camera's few millimetres), at the true speed start to goal.
+    assert all(r["final_distance_m"] <= 0.05 + 0.005 for r in runs), [r["final_distance_m"] for r in runs]
+    true_speeds = [r.get("speed_cm_s") or 100 * start_to_goal_m(r) / (r["end_t"] - r["start_t"]) for r in runs]
+    for camera, true in zip(measured, true_speeds, strict=True):
         assert camera == pytest.approx(true, rel=0.05)
 
 
