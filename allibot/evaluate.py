@@ -34,16 +34,8 @@ def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = Non
         point = experiment.evaluate_point(params, repeats, point=0, on_episode=report)
     finally:
         experiment.close()
-    result = EvaluateResult(
-        header=Header.from_config(cfg),
-        params=point.params,
-        speeds_cm_s=point.speeds_cm_s,
-        mean_speed_cm_s=point.mean_speed_cm_s,
-        travel_times_s=point.travel_times_s,
-        reached_goal=point.reached_goal,
-        episode_statuses=[e.status for e in point.episodes],
-        reasons=[e.reason for e in point.episodes],
-        retried_reasons=point.summary().retried_reasons,
+    result = EvaluateResult.of(
+        Header.from_config(cfg), point.summary(), point.reached_goal, [e.reason for e in point.episodes]
     )
     save_result(run_dir / RESULT_FILE, result)
     progress.log(

@@ -72,6 +72,10 @@ class PointSummary:
         """How many of the runs reached the goal."""
         return self.episode_statuses.count("reached")
 
+    @property
+    def runs(self) -> int:
+        return len(self.episode_statuses)
+
     def measured(self) -> PointSummary:
         """Only the measurement (what a trial or the baseline adds around it stripped)."""
         return PointSummary(**{f.name: getattr(self, f.name) for f in fields(PointSummary)})
@@ -169,6 +173,19 @@ class EvaluateResult:
     reasons: list[str]
     retried_reasons: list[str] = field(default_factory=list)  # failed runs that were run again
 
+    @classmethod
+    def of(
+        cls, header: Header, point: PointSummary, reached_goal: list[bool], reasons: list[str]
+    ) -> EvaluateResult:
+        """The evaluation of one point: its measurement and, per run, whether it arrived and why not."""
+        measured = {f.name: getattr(point, f.name) for f in fields(PointSummary) if f.name in _field_names(cls)}
+        return cls(header=header, reached_goal=reached_goal, reasons=reasons, **measured)
+
+
+def reached_fraction(point: PointSummary | Best) -> float | None:
+    """Runs that reached the goal / runs; None without runs."""
+    return point.reached / point.runs if point.runs else None
+
 
 Result = OptimizationResult | EvaluateResult
 _LEGACY_KEYS = {"statuses": "episode_statuses"}  # evaluate's spelling before the record was typed
@@ -179,9 +196,13 @@ def to_json(result: Result) -> dict[str, Any]:
     return {**data.pop("header"), **data}
 
 
+def _field_names(cls: type) -> set[str]:
+    return {f.name for f in fields(cls)}
+
+
 def _build(cls: type, data: dict[str, Any]) -> Any:
     """A dataclass from its JSON dict: unknown keys ignored, missing ones defaulted."""
-    names = {f.name for f in fields(cls)}
+    names = _field_names(cls)
     return cls(**{k: v for k, v in data.items() if k in names})
 
 

@@ -100,7 +100,7 @@ class RunRecord:
         # Reaching the goal first: a fast point that times out is not better than one that arrives.
         best = max(done, key=lambda t: (reach_tier(t), t.mean_speed_cm_s))
         self.result.best = Best(
-            best.index, best.params, best.mean_speed_cm_s, best.sem_cm_s, best.reached, len(best.episode_statuses)
+            best.index, best.params, best.mean_speed_cm_s, best.sem_cm_s, best.reached, best.runs
         )
         baseline = self.result.baseline
         speed = baseline.speed_cm_s if baseline else None
@@ -110,8 +110,7 @@ class RunRecord:
 
 def reach_tier(point: PointSummary) -> int:
     """2: every run reached the goal; 1: some did; 0: none did."""
-    runs = len(point.episode_statuses)
-    return 2 if runs and point.reached == runs else (1 if point.reached else 0)
+    return 2 if point.runs and point.reached == point.runs else (1 if point.reached else 0)
 
 
 def improvement_note(baseline: PointSummary, best: PointSummary) -> str:

@@ -37,6 +37,7 @@ from allibot.results import (
     RunStatus,
     Trial,
     TrialStatus,
+    reached_fraction,
 )
 from allibot.tracking.mlflow_tracker import MlflowTracker
 from allibot.tracking.plots import convergence_plot, trajectory_plot
@@ -48,9 +49,7 @@ CONFIRMATION_POINT = 10_000  # the confirmation runs' seeds differ from every tr
 
 def reached(point: PointSummary | Best) -> str:
     """``2/3``: runs of the point that reached the goal."""
-    if isinstance(point, Best):
-        return f"{point.reached}/{point.runs}"
-    return f"{point.reached}/{len(point.episode_statuses)}"
+    return f"{point.reached}/{point.runs}"
 
 
 def git_commit() -> str:
@@ -343,13 +342,9 @@ class Optimization:
         confirmation, model = result.confirmation, result.best_model
         summary = {
             "best_speed_cm_s": best.speed_cm_s if best else None,
-            "best_reached_goal_fraction": best.reached / best.runs if best and best.runs else None,
+            "best_reached_goal_fraction": reached_fraction(best) if best else None,
             "baseline_speed_cm_s": baseline,
-            "baseline_reached_goal_fraction": (
-                result.baseline.reached / len(result.baseline.episode_statuses)
-                if result.baseline and result.baseline.episode_statuses
-                else None
-            ),
+            "baseline_reached_goal_fraction": reached_fraction(result.baseline) if result.baseline else None,
             "improvement_factor": result.improvement_factor,
             "completed_trials": float(sum(t.status == TrialStatus.COMPLETED for t in result.trials)),
             "best_model_predicted_speed_cm_s": model.predicted_speed_cm_s if model else None,

@@ -20,7 +20,7 @@ from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID
 
 from allibot.errors import TrackingError, describe
 from allibot.logs import adopt_library_loggers
-from allibot.results import PointSummary
+from allibot.results import PointSummary, reached_fraction
 from allibot.tracking.store import check_server, ensure_experiment, with_retry
 
 
@@ -95,8 +95,8 @@ class MlflowTracker:
             for key, value in (("mean_speed_cm_s", point.mean_speed_cm_s), ("sem_cm_s", point.sem_cm_s))
             if value is not None
         ]
-        if point.episode_statuses:
-            metrics.append(Metric("reached_goal_fraction", point.reached / len(point.episode_statuses), ts, 0))
+        if (fraction := reached_fraction(point)) is not None:
+            metrics.append(Metric("reached_goal_fraction", fraction, ts, 0))
         tags = [RunTag("status", str(status)), RunTag("reason", (point.reason or "")[:5000])]
         with_retry(lambda: self.client.log_batch(run_id, metrics=metrics, tags=tags))
         with_retry(
