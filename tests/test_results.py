@@ -102,3 +102,23 @@ def test_an_old_record_resumes_into_a_new_store(tmp_path):
     finished = sorted(c.info.run_id for c in children if c.info.status == "FINISHED")
     tracked = [record["baseline"]["mlflow_run_id"], record["confirmation"]["mlflow_run_id"]]
     assert finished == sorted([*tracked, *(t["mlflow_run_id"] for t in completed)])
+
+
+def test_a_finished_run_moved_to_a_new_store_is_tracked_there_whole(tmp_path):
+    """Every finished point of the record, the confirmation included, appears once in the new store."""
+    first, moved = tmp_path / "first", tmp_path / "moved"
+    first.mkdir()
+    args = ["optimizer.max_evaluations=2", "optimizer.seed_points=1", "optimizer.repeats=1"]
+    out = allibot(*args, "optimizer.confirm_repeats=1", "task.goal_distance_m=0.3", "hydra.run.dir=run", cwd=first)
+    assert out.returncode == 0, out.stderr
+    shutil.copytree(first / "run", moved / "run")
+    config = OmegaConf.load(moved / "run" / "config.yaml")
+    config.tracking.uri = f"sqlite:///{moved / 'outputs' / 'mlflow.db'}"
+    OmegaConf.save(config, moved / "run" / "config.yaml")
+    out = allibot(f"resume={moved / 'run'}", cwd=moved)
+    assert out.returncode == 0, out.stderr
+    record = read_record(moved / "run")
+    _, children = mlflow_runs(moved)
+    finished = sorted(c.info.run_id for c in children if c.info.status == "FINISHED")
+    tracked = [record["baseline"]["mlflow_run_id"], record["confirmation"]["mlflow_run_id"]]
+    assert finished == sorted([*tracked, *(t["mlflow_run_id"] for t in record["trials"])]) and len(finished) == 4

@@ -210,12 +210,17 @@ class Optimization:
         for trial in self.result.trials:
             if trial.status == TrialStatus.ABANDONED:
                 trial.mlflow_run_id = None
+        confirmation = self.result.confirmation
+        if confirmation is not None and confirmation.status != TrialStatus.RUNNING:
+            confirmation.mlflow_run_id = self._mirror_child("confirmation", confirmation, "confirmation")
         self.progress.log(
             f"MLflow run {previous} is not in {self.tracker.uri}: "
             f"tracking the record as run {self.result.mlflow_run_id}"
         )
 
-    def _mirror_child(self, name: str, point: Trial | Baseline, trial: str, generator: str = "") -> str:
+    def _mirror_child(
+        self, name: str, point: Trial | Baseline | Confirmation, trial: str, generator: str = ""
+    ) -> str:
         tags = {"trial": trial, **({"generator": generator} if generator else {})}
         run_id = self.tracker.start_child(name, self.experiment.params_with(point.params), tags)
         self.tracker.finish_child(run_id, point, point.status)
