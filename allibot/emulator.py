@@ -202,8 +202,9 @@ class EmulatedRobot:
                     t = time.monotonic() - self.started
                     self.targets = gaits[self.gait_id].targets(t, p, steer).as_degrees()
                 self.backend.apply(ControlCommand(self.targets, self.error))
-            self.obs = self.backend.advance(CONTROL_DT)
-            with self.lock:
+                # Under the lock: the serial thread resets the same MuJoCo data on STOP, and
+                # stepping while it resets crashed the emulator (a segfault in libmujoco).
+                self.obs = self.backend.advance(CONTROL_DT)
                 if (
                     self._run is not None
                     and self._run["reached_t"] is None
