@@ -7,6 +7,7 @@ trial means the same thing everywhere.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ class PointResult:
     params: dict[str, float]
     episodes: tuple[EpisodeResult, ...]
     retried: tuple[EpisodeResult, ...] = ()
+    seconds: float | None = None  # wall time of all the runs, retries and resets included
 
     @property
     def speeds_cm_s(self) -> list[float | None]:
@@ -80,6 +82,7 @@ class PointResult:
             episode_statuses=[e.status for e in self.episodes],
             reason=self.reason,
             retried_reasons=[f"{e.status}: {e.reason}" for e in self.retried],
+            seconds=self.seconds,
         )
 
 
@@ -118,6 +121,7 @@ class Experiment:
         judged on ``repeats`` valid runs or marked failed. Timeouts and flips are results, not
         failures: they are kept as they are."""
         episodes, retried = [], []
+        started = time.monotonic()
         for k in range(repeats):
             for attempt in range(int(self.cfg.optimizer.max_retries) + 1):
                 steering = steering_for(self.cfg.guidance, self.cfg.robot, params)
@@ -135,7 +139,7 @@ class Experiment:
                     break
                 retried.append(result)
             episodes.append(result)
-        return PointResult(dict(params), tuple(episodes), tuple(retried))
+        return PointResult(dict(params), tuple(episodes), tuple(retried), time.monotonic() - started)
 
     def close(self) -> None:
         self.backend.close()

@@ -66,6 +66,7 @@ class PointSummary:
     episode_statuses: list[str] = field(default_factory=list)
     reason: str = ""
     retried_reasons: list[str] = field(default_factory=list)  # failed runs that were run again
+    seconds: float | None = None  # wall time spent measuring the point, retries included (its cost)
 
     @property
     def reached(self) -> int:

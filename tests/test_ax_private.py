@@ -15,7 +15,7 @@ from ax.api.configs import RangeParameterConfig
 from ax.generation_strategy.generation_strategy import GenerationStrategy
 from ax.generators.torch.botorch_modular.acquisition import Acquisition
 
-from allibot.optim.ax_private import TESTED_AX, acquisition_model, acquisition_on
+from allibot.optim.ax_private import TESTED_AX, acquisition_model, acquisition_on, set_acquisition_options
 from allibot.optim.strategy import gp_node, sobol_node
 
 UPGRADE_HINT = (
@@ -30,8 +30,10 @@ class ProbeAcquisition(Acquisition):
     def optimize(self, n, search_space_digest, **kwargs):
         model, acqf = acquisition_model(self), self.acqf
         other = copy.deepcopy(model)
-        with acquisition_on(self, other):
-            seen["inside_model"], seen["inside_acqf_model"] = acquisition_model(self), self.acqf.model
+        with acquisition_on(self, other, wrap=lambda built: ("wrapped", built)):
+            seen["inside_model"], (seen["wrapped"], built) = acquisition_model(self), self.acqf
+            seen["inside_acqf_model"] = built.model
+        seen["options"] = dict(self.options)
         seen["restored"] = acquisition_model(self) is model and self.acqf is acqf
         seen["other"] = other
         return super().optimize(n, search_space_digest, **kwargs)
@@ -49,13 +51,17 @@ def test_every_private_name_the_adapter_uses_exists_on_a_live_acquisition():
     client.configure_optimization(objective="f")
     probe = gp_node("ei", 2, 0.5)
     probe.generator_specs[0].generator_kwargs["acquisition_class"] = ProbeAcquisition
-    client.set_generation_strategy(GenerationStrategy(name="probe", nodes=[sobol_node(3, 0, then="GP"), probe]))
+    strategy = GenerationStrategy(name="probe", nodes=[sobol_node(3, 0, then="GP"), probe])
+    client.set_generation_strategy(strategy)
     try:
-        for _ in range(5):  # four Sobol points (K_S + 1: no baseline here), then a GP step through the probe
+        for n in range(5):  # four Sobol points (K_S + 1: no baseline here), then a GP step through the probe
+            set_acquisition_options(strategy, "GP", costs=[[0.5, 0.5, float(n)]])
             ((index, p),) = client.get_next_trials(max_trials=1).items()
             client.complete_trial(trial_index=index, raw_data={"f": (p["a"] - p["b"], 0.01)})
     except AttributeError as exc:
         pytest.fail(f"{UPGRADE_HINT}: {exc}")
     assert seen, "the probe acquisition never ran"
     assert seen["inside_model"] is seen["other"] and seen["inside_acqf_model"] is seen["other"], UPGRADE_HINT
-    assert seen["restored"], UPGRADE_HINT
+    assert seen["restored"] and seen["wrapped"] == "wrapped", UPGRADE_HINT
+    # Options set after the node was built reach the acquisition of the next step (EI per second's costs).
+    assert seen["options"]["costs"] == [[0.5, 0.5, 4.0]], UPGRADE_HINT

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 
 import pytest
 import torch
@@ -139,3 +140,47 @@ def test_a_re_choice_moves_off_the_over_exploited_point_and_is_counted(caplog):
         if retries < 5:  # accepted because it no longer over-exploits: away from the first, rejected choice
             assert moved[0] > 1e-3, moved
     assert f"re-chosen {retried[0][0]} time(s)" in caplog.text
+
+
+def test_the_timing_gp_predicts_seconds_from_the_log_of_the_measured_costs():
+    from allibot.optim.ei_plus import cost_model
+
+    a, b = torch.linspace(0, 1, 9, dtype=torch.float64), torch.tensor([0.0, 0.5, 1.0] * 3, dtype=torch.float64)
+    costs = [
+        [float(x), float(y), math.exp(2 * float(x))] for x, y in zip(a, b, strict=True)
+    ]  # e^(2a) s, b plays no part
+    model = cost_model(costs, torch.tensor([[0.0, 0.0], [1.0, 1.0]], dtype=torch.float64))
+    with torch.no_grad():
+        log_seconds = model.posterior(torch.tensor([[0.5, 0.5], [0.9, 0.1]], dtype=torch.float64)).mean
+    assert math.exp(float(log_seconds[0])) == pytest.approx(math.e, rel=0.1)
+    assert math.exp(float(log_seconds[1])) == pytest.approx(math.exp(1.8), rel=0.1)
+
+
+def test_ei_per_second_plus_goes_where_evaluations_are_cheap():
+    """The objective ignores ``a``; a trial costs e^(4a) seconds. EI alone is indifferent to
+    ``a``; EI per second must keep to its cheap end (a divided-by-cost rule, not multiplied)."""
+    from ax.api.client import Client
+    from ax.api.configs import RangeParameterConfig
+
+    from allibot.optim.ax_loop import quiet_ax
+    from allibot.optim.ax_private import set_acquisition_options
+    from allibot.optim.strategy import GP_NODE, build_strategy
+
+    quiet_ax()
+    client = Client(random_seed=0)
+    client.configure_experiment(
+        parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=(0.0, 1.0)) for n in "ab"]
+    )
+    client.configure_optimization(objective="f")
+    strategy = build_strategy("bo", "ei_per_second_plus", 3, 2, 0, 0.5)
+    client.set_generation_strategy(strategy)
+    costs: list[list[float]] = []
+    gp_a = []
+    for _ in range(8):
+        set_acquisition_options(strategy, GP_NODE, costs=list(costs))
+        ((index, p),) = client.get_next_trials(max_trials=1).items()
+        if strategy.current_node_name == GP_NODE:
+            gp_a.append(p["a"])
+        client.complete_trial(trial_index=index, raw_data={"f": math.sin(3 * p["b"])})
+        costs.append([p["a"], p["b"], math.exp(4 * p["a"])])
+    assert len(gp_a) == 4 and max(gp_a) < 0.3, gp_a  # the Sobol points had a up to 0.95

@@ -31,6 +31,7 @@ def test_optimization_records_every_trial_once_in_result_and_mlflow(tmp_path):
     for t in trials:
         assert set(t) >= {"index", "params", "speeds_cm_s", "mean_speed_cm_s", "status", "reason"}
         assert len(t["speeds_cm_s"]) == 2
+        assert t["seconds"] > 0  # the trial's cost, what ei_per_second_plus divides by
     assert [t["generator"] for t in trials] == ["Sobol"] * 3 + ["GP"] * 3
     assert set(result["baseline"]) >= {"params", "speeds_cm_s", "speed_cm_s"}
     best = max(t["mean_speed_cm_s"] for t in trials)
@@ -52,6 +53,10 @@ def test_optimization_records_every_trial_once_in_result_and_mlflow(tmp_path):
     assert sorted(c.info.run_name for c in children) == names
     assert all(c.info.status == "FINISHED" for c in children)
     assert {"A_K", "A_B", "T", "A_H"} <= set(children[0].data.params)
+    seconds = {t["mlflow_run_id"]: t["seconds"] for t in trials}
+    for child in children:
+        if child.info.run_id in seconds:
+            assert child.data.metrics["seconds"] == pytest.approx(seconds[child.info.run_id])
     for name in ("result.json", "convergence.png", "best_trajectory.png", "ax_experiment.json", "config.yaml"):
         assert (run_dir / name).exists(), name
 
@@ -75,6 +80,26 @@ def test_comparison_strategies_spend_the_same_budget(tmp_path, strategy):
     assert out.returncode == 0, out.stderr
     trials = json.loads((run_dir / "result.json").read_text())["trials"]
     assert len(trials) == 3 and {t["generator"] for t in trials} == {strategy.capitalize()}
+
+
+def test_ei_per_second_plus_fits_its_timing_gp_on_every_measured_cost(tmp_path):
+    run_dir = tmp_path / "run"
+    out = allibot(
+        "optimizer.acquisition=ei_per_second_plus",
+        "optimizer.max_evaluations=3",
+        "optimizer.seed_points=1",
+        "optimizer.confirm_repeats=0",
+        *FAST,
+        f"hydra.run.dir={run_dir}",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    result = json.loads((run_dir / "result.json").read_text())
+    assert [t["generator"] for t in result["trials"]] == ["Sobol", "GP", "GP"]
+    assert all(point["seconds"] > 0 for point in [result["baseline"], *result["trials"]])
+    log = (run_dir / "allibot.log").read_text()
+    # The baseline and the Sobol point before the first GP trial, one more before the second.
+    assert "timing GP fitted on 2 measured point(s)" in log and "fitted on 3 measured point(s)" in log
 
 
 @pytest.mark.parametrize(

@@ -118,7 +118,7 @@ class OptimizerConfig:
 
 # The option names the optimizer implements (allibot/optim/strategy.py maps each to its code).
 STRATEGIES = ("bo", "sobol", "random")  # bo: K_S Sobol points then the GP; sobol / random: baselines
-ACQUISITIONS = ("ei_plus", "ei", "nei", "ucb", "pi")
+ACQUISITIONS = ("ei_plus", "ei_per_second_plus", "ei", "nei", "ucb", "pi")
 INCUMBENTS = ("posterior_mean", "observed")  # best posterior mean at the sampled points, or best observed
 NOISE_MODELS = ("fitted", "measured")  # one homoscedastic noise level fitted, or each point's SEM
 

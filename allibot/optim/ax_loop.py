@@ -13,7 +13,8 @@ from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
 from allibot.logs import adopt_library_loggers
-from allibot.optim.strategy import GP_NODE, build_strategy
+from allibot.optim.ax_private import set_acquisition_options
+from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
 from allibot.results import ModelBest, OptimizationResult, PointSummary, TrialStatus
 
 OBJECTIVE = "speed_cm_s"
@@ -58,6 +59,7 @@ class AxLoop:
         )
         self.client.set_generation_strategy(self.strategy)
         self.names = list(space)
+        self.costs: list[list[float]] = []  # [*tuned params, seconds] of each measured point, for EI per second
 
     def observation(self, mean: float, sem: float | None) -> tuple[float, float] | float:
         """What Ax is told of a point: its mean speed, with the standard error for
@@ -77,13 +79,18 @@ class AxLoop:
 
     def next_trial(self) -> tuple[int, dict[str, float], str]:
         """The next trial's index, tuned parameters, and the node that generated it (Sobol, GP ...)."""
+        if self.opt.acquisition == PER_SECOND and self.opt.strategy == "bo":
+            set_acquisition_options(self.strategy, GP_NODE, costs=list(self.costs))
         ((index, params),) = self.client.get_next_trials(max_trials=1).items()
         return index, {k: float(v) for k, v in params.items()}, self.strategy.current_node_name
 
     def tell(self, index: int, point: PointSummary, generator: str = "") -> None:
         """A measured point, or a failed one: a failed seed point is replaced (Ax ``FAILED``, so
         the GP starts from K_S points with data, as MATLAB's does); a failed GP point is an
-        outcome the GP learns from, as bayesopt models its errors: no progress, 0 cm/s."""
+        outcome the GP learns from, as bayesopt models its errors: no progress, 0 cm/s.
+        The point's cost (its wall time) is kept for EI per second, failed or not."""
+        if point.seconds is not None:
+            self.costs.append([float(point.params[n]) for n in self.names] + [float(point.seconds)])
         if point.mean_speed_cm_s is not None:
             value = self.observation(point.mean_speed_cm_s, point.sem_cm_s)
         elif generator == GP_NODE:

@@ -8,11 +8,13 @@ Ax version if an upgrade moves them.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from ax.generation_strategy.generation_strategy import GenerationStrategy
 from ax.generators.torch.botorch_modular.acquisition import Acquisition
+from botorch.acquisition import AcquisitionFunction
 from botorch.models.model import Model
 
 TESTED_AX = "1.3"  # the Ax minor version these internals were read from
@@ -24,9 +26,15 @@ def acquisition_model(acquisition: Acquisition) -> Model:
 
 
 @contextmanager
-def acquisition_on(acquisition: Acquisition, model: Model, **acqf_options: Any) -> Iterator[None]:
+def acquisition_on(
+    acquisition: Acquisition,
+    model: Model,
+    wrap: Callable[[AcquisitionFunction], AcquisitionFunction] | None = None,
+    **acqf_options: Any,
+) -> Iterator[None]:
     """Within the block, ``acquisition`` optimizes its acquisition function built on ``model``
-    (with ``acqf_options`` added to the BoTorch options, e.g. ``best_f``).
+    (with ``acqf_options`` added to the BoTorch options, e.g. ``best_f``, and wrapped in
+    ``wrap`` if given, e.g. divided by a cost).
 
     Both the model and the BoTorch acquisition function are restored afterwards, so a
     re-choice with an inflated kernel leaves nothing inflated behind."""
@@ -35,7 +43,19 @@ def acquisition_on(acquisition: Acquisition, model: Model, **acqf_options: Any) 
     acquisition._model = model
     try:
         options = {**options, **acqf_options}
-        acquisition.acqf = acquisition._construct_botorch_acquisition(acqf_class, options, model)
+        acqf = acquisition._construct_botorch_acquisition(acqf_class, options, model)
+        acquisition.acqf = acqf if wrap is None else wrap(acqf)
         yield
     finally:
         acquisition._model, acquisition.acqf = saved_model, saved_acqf
+
+
+def set_acquisition_options(strategy: GenerationStrategy, node: str, **options: Any) -> None:
+    """Add ``options`` to the acquisition options the GP node's generator is built with.
+
+    Ax has no public way to hand a generator data besides the experiment's (EI per second
+    needs the trials' costs). A new dict, not an update in place: Ax refits a generator
+    whose arguments changed identity, so the next ``gen`` sees the options."""
+    (spec,) = strategy.nodes_by_name[node].generator_specs
+    kwargs = spec.generator_kwargs
+    kwargs["acquisition_options"] = {**kwargs.get("acquisition_options", {}), **options}

@@ -11,6 +11,12 @@ point is accepted either way.
 The GP is bayesopt's: ARD Matérn 5/2 times a signal variance (a ``ScaleKernel``), so the
 "kernel parameter" scaled is that signal variance. With K_D = true (noise-free
 observations) σ is tiny and only a point already sampled can count as over-exploited.
+
+Expected-improvement-per-second-plus (``per_second``) divides EI by the predicted cost
+of evaluating x, μ_S(x): a second GP on the log of each measured trial's wall time (as
+Snoek et al. 2012 model it, so the cost stays positive), μ_S = exp(its posterior mean).
+The plus rule is the same. On a robot a slow gait costs minutes, on a simulator a gait
+that never reaches the goal runs to the timeout.
 """
 
 from __future__ import annotations
@@ -22,7 +28,12 @@ from typing import Any
 import torch
 from ax.generators.torch.botorch_modular.acquisition import Acquisition
 from ax.storage.botorch_modular_registry import register_acquisition
+from botorch.acquisition import AcquisitionFunction
+from botorch.fit import fit_gpytorch_mll
+from botorch.models import SingleTaskGP
 from botorch.models.model import Model
+from botorch.models.transforms import Normalize, Standardize
+from gpytorch.mlls import ExactMarginalLogLikelihood
 
 from allibot.optim.ax_private import acquisition_model, acquisition_on
 
@@ -69,12 +80,39 @@ def with_inflated_signal_variance(model: Model, factor: float) -> Model:
     return inflated
 
 
+def cost_model(costs: list[list[float]], bounds: torch.Tensor) -> Model:
+    """The timing GP: log seconds of each measured trial (rows ``[*params, seconds]``, params
+    in the search space's order and units) against its parameters in ``bounds`` (2 × d)."""
+    rows = torch.tensor(costs, dtype=torch.double)
+    x, log_seconds = rows[:, :-1], rows[:, -1:].clamp_min(1e-3).log()
+    model = SingleTaskGP(
+        x, log_seconds, input_transform=Normalize(x.shape[-1], bounds=bounds), outcome_transform=Standardize(1)
+    )
+    fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
+    model.eval()
+    return model
+
+
+class PerSecond(AcquisitionFunction):
+    """log EI(x) − log μ_S(x): the log of EI per predicted second, for an acquisition
+    function returning log EI (BoTorch's ``LogExpectedImprovement``)."""
+
+    def __init__(self, log_ei: AcquisitionFunction, cost: Model) -> None:
+        super().__init__(model=log_ei.model)
+        self.log_ei, self.cost = log_ei, cost
+
+    def forward(self, X: torch.Tensor) -> torch.Tensor:
+        return self.log_ei(X) - self.cost.posterior(X).mean.squeeze(-1).squeeze(-1)
+
+
 class ExpectedImprovementPlus(Acquisition):
     """Ax ``Acquisition`` that applies the EI-plus over-exploitation rule around EI.
 
-    Options: ``exploration_ratio`` (t_σ) and ``incumbent``: ``posterior_mean`` (MATLAB's:
+    Options: ``exploration_ratio`` (t_σ), ``incumbent``: ``posterior_mean`` (MATLAB's:
     EI improves on the best posterior mean at the sampled points) or ``observed`` (BoTorch's
-    default: the best observed value)."""
+    default: the best observed value), and ``per_second`` with ``costs`` (rows of the
+    measured points' parameters and wall seconds, kept current by ``AxLoop``): EI per
+    predicted second. With fewer than two costs, per second is plain EI."""
 
     #: how often the rule fired in the last ``optimize`` call (for logs and tests)
     retries: int = 0
@@ -82,17 +120,25 @@ class ExpectedImprovementPlus(Acquisition):
     factors: list[float] = []
     #: the over-exploiting candidates the last call re-chose away from
     rejected: list[torch.Tensor] = []
+    #: how many measured costs the timing GP of the last call was fitted on (0: plain EI)
+    costs_used: int = 0
 
     def optimize(self, n: int, search_space_digest: Any, **kwargs: Any):
         ratio = float(self.options.get("exploration_ratio", 0.5))
         base_model = acquisition_model(self)
         n_observed = 0 if self.X_observed is None else int(self.X_observed.shape[0])
+        costs = (self.options.get("costs") or []) if self.options.get("per_second") else []
+        cost = cost_model(costs, torch.tensor(search_space_digest.bounds).T) if len(costs) > 1 else None
+        self.costs_used = len(costs) if cost is not None else 0
+        if cost is not None:
+            logger.info("EI per second: timing GP fitted on %d measured point(s)", self.costs_used)
 
         def choose(model: Model):
             extra = {}
             if self.options.get("incumbent", "posterior_mean") == "posterior_mean" and n_observed:
                 extra["best_f"] = best_posterior_mean(model, self.X_observed)
-            with acquisition_on(self, model, **extra):
+            per_second = None if cost is None else (lambda log_ei: PerSecond(log_ei, cost))
+            with acquisition_on(self, model, wrap=per_second, **extra):
                 return super(ExpectedImprovementPlus, self).optimize(n, search_space_digest, **kwargs)
 
         candidates, values, weights = choose(base_model)

@@ -26,6 +26,7 @@ from allibot.optim.ei_plus import ExpectedImprovementPlus
 
 ACQUISITION_CLASSES = {
     "ei_plus": LogExpectedImprovement,
+    "ei_per_second_plus": LogExpectedImprovement,  # divided by the predicted cost in ExpectedImprovementPlus
     "ei": LogExpectedImprovement,
     "nei": qLogNoisyExpectedImprovement,
     "ucb": UpperConfidenceBound,
@@ -37,6 +38,9 @@ assert tuple(ACQUISITION_CLASSES) == ACQUISITIONS  # the names the config accept
 for _acqf in ACQUISITION_CLASSES.values():
     register_acquisition_function(_acqf)
 
+
+PLUS_ACQUISITIONS = ("ei_plus", "ei_per_second_plus")  # with MATLAB's over-exploitation rule
+PER_SECOND = "ei_per_second_plus"  # EI per predicted second of evaluation, the costs from AxLoop
 
 SOBOL_NODE, GP_NODE = "Sobol", "GP"  # the generation nodes' names, as the record's trials show them
 
@@ -90,9 +94,13 @@ def gp_node(
         "surrogate_spec": SurrogateSpec(model_configs=[model]),
         "botorch_acqf_class": ACQUISITION_CLASSES[acquisition],
     }
-    if acquisition == "ei_plus":
+    if acquisition in PLUS_ACQUISITIONS:
         kwargs["acquisition_class"] = ExpectedImprovementPlus
-        kwargs["acquisition_options"] = {"exploration_ratio": exploration_ratio, "incumbent": incumbent}
+        kwargs["acquisition_options"] = {
+            "exploration_ratio": exploration_ratio,
+            "incumbent": incumbent,
+            "per_second": acquisition == PER_SECOND,
+        }
     return GenerationNode(
         name=GP_NODE,
         generator_specs=[GeneratorSpec(generator_enum=Generators.BOTORCH_MODULAR, generator_kwargs=kwargs)],

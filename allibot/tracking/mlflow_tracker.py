@@ -92,7 +92,11 @@ class MlflowTracker:
         metrics += [Metric("travel_time_s", v, ts, k) for k, v in enumerate(point.travel_times_s)]
         metrics += [
             Metric(key, value, ts, 0)
-            for key, value in (("mean_speed_cm_s", point.mean_speed_cm_s), ("sem_cm_s", point.sem_cm_s))
+            for key, value in (
+                ("mean_speed_cm_s", point.mean_speed_cm_s),
+                ("sem_cm_s", point.sem_cm_s),
+                ("seconds", point.seconds),  # the point's cost, what ei_per_second_plus divides by
+            )
             if value is not None
         ]
         if (fraction := reached_fraction(point)) is not None:
