@@ -267,11 +267,9 @@ def write_report(results: list[Tracked], out: Path, title: str) -> Path:
 
 
 def log_report(out: Path, uri: str, experiment: str, sweep: str | None) -> str:
-    from mlflow.tracking import MlflowClient
+    from allibot.tracking.store import ensure_experiment, open_client, with_retry
 
-    from allibot.tracking.store import ensure_experiment, with_retry
-
-    client = MlflowClient(tracking_uri=uri)
+    client = open_client(uri)
     tags = {"mode": "report", **({"sweep": sweep} if sweep else {})}
     run = with_retry(
         lambda: client.create_run(ensure_experiment(client, experiment, uri), run_name="report", tags=tags)

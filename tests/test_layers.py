@@ -20,7 +20,7 @@ LAYERS = [
     {"config", "episode"},
     {"experiment", "tracking"},
     {"optim"},
-    {"evaluate", "report", "calibrate", "emulator"},
+    {"evaluate", "report", "calibrate", "emulator", "sync"},
     {"app"},
     {"__main__"},
 ]

@@ -50,7 +50,9 @@ def test_optimization_records_every_trial_once_in_result_and_mlflow(tmp_path):
     assert parents[0].data.metrics["improvement_factor"] == pytest.approx(result["improvement_factor"])
     assert parents[0].data.metrics["confirmed_speed_cm_s"] == pytest.approx(confirmation["mean_speed_cm_s"])
     names = ["baseline", "confirmation"] + [f"trial-{i:03d}" for i in range(1, 7)]
-    assert sorted(c.info.run_name for c in children) == names
+    assert sorted(c.info.run_name.split(" · ")[0] for c in children) == names
+    # Each child is named with its measured speed: the runs table shows no metric by default.
+    assert all(c.info.run_name.endswith(f" · {c.data.metrics['mean_speed_cm_s']:.2f} cm/s") for c in children)
     assert all(c.info.status == "FINISHED" for c in children)
     assert {"A_K", "A_B", "T", "A_H"} <= set(children[0].data.params)
     seconds = {t["mlflow_run_id"]: t["seconds"] for t in trials}

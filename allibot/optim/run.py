@@ -10,14 +10,13 @@ unexpected error does the same in one line, with the traceback in the run's log.
 
 from __future__ import annotations
 
-import subprocess
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from allibot.config.compose import CONF_DIR, load_saved_config
+from allibot.config.compose import load_saved_config
 from allibot.config.validate import validate
 from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
 from allibot.experiment import Experiment, PointResult
@@ -28,7 +27,6 @@ from allibot.progress import Progress, format_params, format_speed
 from allibot.results import (
     CONFIG_FILE,
     LOG_FILE,
-    Baseline,
     Best,
     Confirmation,
     Header,
@@ -37,8 +35,8 @@ from allibot.results import (
     RunStatus,
     Trial,
     TrialStatus,
-    reached_fraction,
 )
+from allibot.tracking.mirror import RecordMirror
 from allibot.tracking.mlflow_tracker import MlflowTracker
 from allibot.tracking.plots import convergence_plot, trajectory_plot
 from allibot.tracking.store import resolve_uri
@@ -52,16 +50,6 @@ def reached(point: PointSummary | Best) -> str:
     return f"{point.reached}/{point.runs}"
 
 
-def git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=5
-        )
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
 class Optimization:
     def __init__(self, cfg: DictConfig, run_dir: Path, progress: Progress, sweep: str | None) -> None:
         self.resumed = cfg.resume is not None
@@ -70,7 +58,13 @@ class Optimization:
             cfg = load_saved_config(run_dir / CONFIG_FILE)
             validate(cfg)
         # The store first: a tracking.uri that cannot be used stops here, before any file is written.
-        self.tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
+        # A tracking server lost later is said once and caught up with: the record is the truth.
+        self.tracker = MlflowTracker(
+            resolve_uri(cfg.tracking.uri),
+            cfg.tracking.experiment,
+            notify=progress.log,
+            hint=f" (or run: python -m allibot.sync {run_dir})",
+        )
         if self.resumed:
             self.record = RunRecord.load(run_dir)
         else:
@@ -90,6 +84,8 @@ class Optimization:
         self._current: tuple[Trial | None, str | None] | None = None  # the point being measured
         self._doing = "starting"  # what the loop is doing, for the one-line error
         self.interrupts = DeferredInterrupts()
+        self.mirror = RecordMirror(self.tracker, self.result, self.record.save, cfg, run_dir, sweep)
+        self.tracker.guard.catch_up = lambda: str(self.mirror.sync(live=True))
 
     @property
     def result(self) -> OptimizationResult:
@@ -135,7 +131,7 @@ class Optimization:
                 f"resumed {self.run_dir}: {self.record.used_budget()}/{self.budget} evaluations done"
             )
         else:
-            self.result.mlflow_run_id = self._start_parent()
+            self.result.mlflow_run_id = self.mirror.start_parent()
             self.record.save()
             self.progress.log(
                 f"optimize {cfg.gait.name} on {cfg.terrain.name} {cfg.slope:+g} deg "
@@ -145,40 +141,17 @@ class Optimization:
         if self.result.baseline is None:
             self._baseline()
 
-    def _start_parent(self, **extra_tags: str) -> str:
-        cfg = self.cfg
-        tags = {
-            "backend": cfg.backend.name,
-            "terrain": cfg.terrain.name,
-            "slope_deg": str(cfg.slope),
-            "gait": cfg.gait.name,
-            "optimizer": cfg.optimizer.name,
-            "acquisition": cfg.optimizer.acquisition,
-            "git_commit": git_commit(),
-            "run_dir": str(self.run_dir),
-            "mode": "optimize",
-            **({"sweep": self.sweep} if self.sweep else {}),
-            **extra_tags,
-        }
-        name = f"{cfg.gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{cfg.optimizer.name}-K{self.budget}"
-        params = {
-            **{f"optimizer.{k}": v for k, v in OmegaConf.to_container(cfg.optimizer, resolve=True).items()},
-            **{f"baseline.{k}": v for k, v in self.experiment.baseline_params.items()},
-            **{f"search_space.{k}": list(v) for k, v in cfg.gait.search_space.items()},
-            "seed": cfg.seed,
-            "slope_deg": cfg.slope,
-            "terrain": cfg.terrain.name,
-            "backend": cfg.backend.name,
-            "gait": cfg.gait.name,
-            "goal_distance_m": cfg.task.goal_distance_m,
-        }
-        return self.tracker.start_parent(name, tags, params)
-
     def _reconcile_tracking(self) -> None:
         """Make MLflow agree with the record before going on (the record is the truth)."""
         abandoned = self.record.abandon_interrupted("interrupted; replaced after resume")
         if self.tracker.run_status(self.result.mlflow_run_id) is None:
-            self._mirror_record()  # the record came from another store (copied run dir, new server)
+            # The record came from another store (copied run dir, new server): mirror it whole.
+            previous = self.result.mlflow_run_id
+            self.mirror.sync()
+            self.progress.log(
+                f"MLflow run {previous} is not in {self.tracker.uri}: "
+                f"tracking the record as run {self.result.mlflow_run_id}"
+            )
             return
         for trial in abandoned:
             if trial.mlflow_run_id:
@@ -196,35 +169,6 @@ class Optimization:
                 self.tracker.kill_child(confirmation.mlflow_run_id, "interrupted; confirmed again after resume")
             self.result.confirmation = None
         self.tracker.reopen_parent(self.result.mlflow_run_id)
-
-    def _mirror_record(self) -> None:
-        """A new parent run holding every finished point of the record, each as a closed child."""
-        previous = self.result.mlflow_run_id
-        self.result.mlflow_run_id = self._start_parent(resumed_from_run=str(previous))
-        if self.result.baseline is not None:
-            self.result.baseline.mlflow_run_id = self._mirror_child("baseline", self.result.baseline, "baseline")
-            self.result.baseline_mlflow_run_id = self.result.baseline.mlflow_run_id
-        done = [t for t in self.result.trials if t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)]
-        for n, trial in enumerate(done, start=1):
-            trial.mlflow_run_id = self._mirror_child(f"trial-{n:03d}", trial, str(trial.index), trial.generator)
-        for trial in self.result.trials:
-            if trial.status == TrialStatus.ABANDONED:
-                trial.mlflow_run_id = None
-        confirmation = self.result.confirmation
-        if confirmation is not None and confirmation.status != TrialStatus.RUNNING:
-            confirmation.mlflow_run_id = self._mirror_child("confirmation", confirmation, "confirmation")
-        self.progress.log(
-            f"MLflow run {previous} is not in {self.tracker.uri}: "
-            f"tracking the record as run {self.result.mlflow_run_id}"
-        )
-
-    def _mirror_child(
-        self, name: str, point: Trial | Baseline | Confirmation, trial: str, generator: str = ""
-    ) -> str:
-        tags = {"trial": trial, **({"generator": generator} if generator else {})}
-        run_id = self.tracker.start_child(name, self.experiment.params_with(point.params), tags)
-        self.tracker.finish_child(run_id, point, point.status)
-        return run_id
 
     def _baseline(self) -> None:
         self._doing = "the baseline"
@@ -343,24 +287,9 @@ class Optimization:
                 )
             )
         self.record.save()
-        ax_file = self.ax.save(self.run_dir)
+        self.ax.save(self.run_dir)
+        self.mirror.finish_parent()  # the files above are its artifacts
         confirmation, model = result.confirmation, result.best_model
-        summary = {
-            "best_speed_cm_s": best.speed_cm_s if best else None,
-            "best_reached_goal_fraction": reached_fraction(best) if best else None,
-            "baseline_speed_cm_s": baseline,
-            "baseline_reached_goal_fraction": reached_fraction(result.baseline) if result.baseline else None,
-            "improvement_factor": result.improvement_factor,
-            "completed_trials": float(sum(t.status == TrialStatus.COMPLETED for t in result.trials)),
-            "best_model_predicted_speed_cm_s": model.predicted_speed_cm_s if model else None,
-            "confirmed_speed_cm_s": confirmation.mean_speed_cm_s if confirmation else None,
-            "confirmed_sem_cm_s": confirmation.sem_cm_s if confirmation else None,
-        }
-        self.tracker.finish_parent(
-            summary,
-            best.params if best else None,
-            [self.record.path, self.run_dir / CONFIG_FILE, ax_file, *plots],
-        )
         factor = result.improvement_factor
         self.progress.log(
             f"best observed {format_speed(best.speed_cm_s if best else None)}"
@@ -372,6 +301,11 @@ class Optimization:
             + (f"; improvement {factor:.2f}x" if factor else "")
             + (f" ({result.improvement_note})" if result.improvement_note else "")
             + f"; wrote {self.record.path}; MLflow run {result.mlflow_run_id}"
+            + (
+                f" (not all in MLflow yet: python -m allibot.sync {self.run_dir})"
+                if self.tracker.guard.down
+                else f", runs page {self.tracker.runs_page}"
+            )
         )
 
     def _stop(self, status: RunStatus, reason: str, parent_status: str) -> None:

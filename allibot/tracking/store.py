@@ -1,11 +1,13 @@
 """Where runs are tracked: an embedded sqlite store under ``outputs/`` unless ``tracking.uri`` says otherwise.
 
 Parallel writers on one sqlite file can meet "database is locked": every write goes
-through ``with_retry``, and the store is created before a sweep's jobs start.
+through ``with_retry``, and the store is created before a sweep's jobs start. The
+experiment is a classic model-development one (MLflow 3 opens a GenAI one on traces).
 """
 
 from __future__ import annotations
 
+import os
 import random
 import time
 import urllib.error
@@ -19,6 +21,12 @@ from allibot.errors import TrackingError
 T = TypeVar("T")
 STORE_DIR = Path("outputs")
 RETRIES = 8
+# MLflow 3 reads this experiment tag to choose the UI's layout: runs and metrics, not GenAI traces.
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"
+# The runs page in the model-training layout, ranked by trial speed (URL state the MLflow 3 UI reads).
+RUNS_PAGE = "#/experiments/{id}/runs?workflowType=machine_learning&orderByKey=metrics.%60mean_speed_cm_s%60"
+UI_URL = "http://127.0.0.1:5000"  # where ``mlflow ui`` serves by default
 
 
 def default_uri(base: Path | None = None) -> str:
@@ -34,6 +42,12 @@ def artifact_root(uri: str) -> str | None:
     if uri.startswith("sqlite:///"):
         return (Path(uri.removeprefix("sqlite:///")).parent / "mlartifacts").resolve().as_uri()
     return None
+
+
+def runs_page(uri: str, experiment_id: str) -> str:
+    """The experiment's runs page: on the server itself, or on ``mlflow ui`` for a sqlite store."""
+    base = uri.rstrip("/") if uri.startswith(("http://", "https://")) else UI_URL
+    return f"{base}/{RUNS_PAGE.format(id=experiment_id)}"
 
 
 def with_retry(call: Callable[[], T]) -> T:
@@ -57,27 +71,66 @@ def check_server(uri: str) -> None:
     MLflow retries an absent server for minutes before its traceback; a quick probe of
     the server's ``/health`` says it at once. (The scheme is checked with the config.)
     """
+    if (reason := unreachable(uri)) is not None:
+        raise TrackingError(f"tracking.uri: no MLflow server answers at '{uri}' ({reason})")
+
+
+def unreachable(uri: str, timeout: float = PROBE_TIMEOUT_S) -> str | None:
+    """Why no tracking server answers at ``uri``; None when one does (or the store is a file)."""
     if not uri.startswith(("http://", "https://")):
-        return
+        return None
     try:
-        with urllib.request.urlopen(f"{uri.rstrip('/')}/health", timeout=PROBE_TIMEOUT_S):
-            pass
+        with urllib.request.urlopen(f"{uri.rstrip('/')}/health", timeout=timeout):
+            return None
     except urllib.error.HTTPError:
-        pass  # the server answered (an auth proxy may refuse /health): MLflow says the rest
+        return None  # the server answered (an auth proxy may refuse /health): MLflow says the rest
     except (urllib.error.URLError, OSError) as exc:
-        reason = getattr(exc, "reason", exc)
-        raise TrackingError(f"tracking.uri: no MLflow server answers at '{uri}' ({reason})") from None
+        return str(getattr(exc, "reason", exc))
+
+
+def fail_fast_on_outages() -> None:
+    """MLflow's client retries a lost server for minutes per call: during an optimization
+    one quick try is enough, because the record is kept and MLflow catches up later.
+    (Set these variables to override.)"""
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "1")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "20")
+
+
+def create_sqlite_store(uri: str) -> None:
+    """A new sqlite store whose every experiment, MLflow's ``Default`` included, keeps its artifacts
+    under ``outputs/mlartifacts`` (a client left to itself puts ``Default`` in ``./mlruns``)."""
+    path = Path(uri.removeprefix("sqlite:///"))
+    if path.exists():
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    with_retry(lambda: SqlAlchemyStore(uri, artifact_root(uri)))
+
+
+def open_client(uri: str):
+    """An ``MlflowClient`` on ``uri``; a sqlite store is created first, as ``create_sqlite_store`` says
+    (the client creates one on its own as soon as it is made)."""
+    if uri.startswith("sqlite:///"):
+        create_sqlite_store(uri)
+    from mlflow.tracking import MlflowClient
+
+    return MlflowClient(tracking_uri=uri)
 
 
 def ensure_experiment(client, name: str, uri: str) -> str:
-    """The experiment's id, creating it (with its artifact location) if needed."""
-    if uri.startswith("sqlite:///"):
-        Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    """The experiment's id, creating it (artifact location, model-development kind) if needed."""
     existing = with_retry(lambda: client.get_experiment_by_name(name))
     if existing is not None:
+        if existing.tags.get(EXPERIMENT_KIND_TAG) is None:  # a store from before the tag
+            with_retry(
+                lambda: client.set_experiment_tag(existing.experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
+            )
         return existing.experiment_id
+    tags = {EXPERIMENT_KIND_TAG: EXPERIMENT_KIND}
     try:
-        return with_retry(lambda: client.create_experiment(name, artifact_location=artifact_root(uri)))
+        return with_retry(lambda: client.create_experiment(name, artifact_location=artifact_root(uri), tags=tags))
     except Exception:  # created meanwhile by a parallel job
         found = with_retry(lambda: client.get_experiment_by_name(name))
         if found is None:

@@ -21,12 +21,10 @@ class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         if config.get("mode") != "optimize":
             return
-        from mlflow.tracking import MlflowClient
-
-        from allibot.tracking.store import ensure_experiment, resolve_uri
+        from allibot.tracking.store import ensure_experiment, open_client, resolve_uri
 
         uri = resolve_uri(config.tracking.uri)
-        ensure_experiment(MlflowClient(tracking_uri=uri), config.tracking.experiment, uri)
+        ensure_experiment(open_client(uri), config.tracking.experiment, uri)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from allibot.progress import format_speed

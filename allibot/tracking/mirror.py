@@ -1,0 +1,222 @@
+"""The record mirrored in MLflow: ``result.json`` is the truth, the store shows exactly its runs.
+
+``RecordMirror.sync`` creates the runs the store lacks (the parent, the baseline, each
+finished trial, the confirmation), closes the ones left open, and finishes the parent of
+a finished record. Each new run's id is written to the record at once, so a sync run
+twice, or cut off and run again, creates nothing twice. It serves a resume into a new
+store, the catch-up after a tracking outage, and ``python -m allibot.sync``.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from allibot.config.compose import CONF_DIR
+from allibot.results import (
+    Baseline,
+    Confirmation,
+    OptimizationResult,
+    RunStatus,
+    Trial,
+    TrialStatus,
+    reached_fraction,
+)
+from allibot.tracking.mlflow_tracker import MlflowTracker
+
+ARTIFACT_SUFFIXES = (".json", ".yaml", ".png")  # the record, its config, the Ax experiment, the figures
+PARENT_STATUS = {RunStatus.COMPLETED: "FINISHED", RunStatus.INTERRUPTED: "KILLED", RunStatus.FAILED: "FAILED"}
+FINISHED = (TrialStatus.COMPLETED, TrialStatus.FAILED)
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=5
+        )
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def run_artifacts(run_dir: Path) -> list[Path]:
+    """What the parent run carries: the files at the top of the run directory, the log excepted."""
+    return sorted(p for p in run_dir.iterdir() if p.is_file() and p.suffix in ARTIFACT_SUFFIXES)
+
+
+def parent_summary(result: OptimizationResult) -> dict[str, float | None]:
+    """The parent run's closing metrics (docs/results.md)."""
+    best, baseline, confirmation, model = result.best, result.baseline, result.confirmation, result.best_model
+    return {
+        "best_speed_cm_s": best.speed_cm_s if best else None,
+        "best_reached_goal_fraction": reached_fraction(best) if best else None,
+        "baseline_speed_cm_s": baseline.speed_cm_s if baseline else None,
+        "baseline_reached_goal_fraction": reached_fraction(baseline) if baseline else None,
+        "improvement_factor": result.improvement_factor,
+        "completed_trials": float(sum(t.status == TrialStatus.COMPLETED for t in result.trials)),
+        "best_model_predicted_speed_cm_s": model.predicted_speed_cm_s if model else None,
+        "confirmed_speed_cm_s": confirmation.mean_speed_cm_s if confirmation else None,
+        "confirmed_sem_cm_s": confirmation.sem_cm_s if confirmation else None,
+    }
+
+
+@dataclass
+class SyncReport:
+    created: int = 0
+    closed: int = 0
+    replaced_parent: str | None = None  # the record's parent id when the store did not have it
+
+    def __str__(self) -> str:
+        if not (self.created or self.closed):
+            return "MLflow already held every run of the record"
+        return f"created {self.created} run(s), closed {self.closed}"
+
+
+@dataclass
+class Point:
+    """A measured point of the record as one child run."""
+
+    record: Baseline | Trial | Confirmation
+    name: str
+    tags: dict[str, str]
+
+
+class RecordMirror:
+    def __init__(
+        self,
+        tracker: MlflowTracker,
+        result: OptimizationResult,
+        save: Callable[[], None],
+        cfg: DictConfig,
+        run_dir: Path,
+        sweep: str | None,
+    ) -> None:
+        self.tracker, self.result, self.save = tracker, result, save
+        self.cfg, self.run_dir, self.sweep = cfg, run_dir, sweep
+        self.fixed_params = {k: float(v) for k, v in OmegaConf.to_container(cfg.gait.params, resolve=True).items()}
+
+    def params_with(self, tuned: dict[str, float]) -> dict[str, float]:
+        return {**self.fixed_params, **tuned}
+
+    # The parent -----------------------------------------------------------------------
+    def start_parent(self, **extra_tags: str) -> str | None:
+        cfg = self.cfg
+        budget = int(cfg.optimizer.max_evaluations)
+        tags = {
+            "backend": cfg.backend.name,
+            "terrain": cfg.terrain.name,
+            "slope_deg": str(cfg.slope),
+            "gait": cfg.gait.name,
+            "optimizer": cfg.optimizer.name,
+            "acquisition": cfg.optimizer.acquisition,
+            "git_commit": git_commit(),
+            "run_dir": str(self.run_dir),
+            "mode": "optimize",
+            **({"sweep": self.sweep} if self.sweep else {}),
+            **extra_tags,
+        }
+        name = f"{cfg.gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{cfg.optimizer.name}-K{budget}-seed{cfg.seed}"
+        params: dict[str, Any] = {
+            **{f"optimizer.{k}": v for k, v in OmegaConf.to_container(cfg.optimizer, resolve=True).items()},
+            **{f"baseline.{k}": v for k, v in self.fixed_params.items()},
+            **{f"search_space.{k}": list(v) for k, v in cfg.gait.search_space.items()},
+            "seed": cfg.seed,
+            "slope_deg": cfg.slope,
+            "terrain": cfg.terrain.name,
+            "backend": cfg.backend.name,
+            "gait": cfg.gait.name,
+            "goal_distance_m": cfg.task.goal_distance_m,
+        }
+        return self.tracker.start_parent(name, tags, params)
+
+    def finish_parent(self) -> None:
+        best = self.result.best
+        self.tracker.finish_parent(
+            parent_summary(self.result), best.params if best else None, run_artifacts(self.run_dir)
+        )
+
+    # The children ---------------------------------------------------------------------
+    def points(self) -> Iterator[Point]:
+        """The finished points in the order they ran, named as the optimization names them."""
+        result = self.result
+        if result.baseline is not None:
+            yield Point(result.baseline, "baseline", {"trial": "baseline"})
+        done = [t for t in result.trials if t.status in FINISHED]
+        for n, trial in enumerate(done, start=1):
+            yield Point(trial, f"trial-{n:03d}", {"trial": str(trial.index), "generator": trial.generator})
+        confirmation = result.confirmation
+        if confirmation is not None and confirmation.status in FINISHED:
+            yield Point(confirmation, "confirmation", {"trial": "confirmation", "source": confirmation.source})
+
+    def sync(self, live: bool = False) -> SyncReport:
+        """Make the store hold exactly the record's runs. ``live``: the optimization is running, so
+        a child run left open may be the trial being measured; otherwise open ones are closed."""
+        report, result, tracker = SyncReport(), self.result, self.tracker
+        with tracker.guard.strict():
+            parent = result.mlflow_run_id
+            status = tracker.run_status(parent) if parent else None
+            if status is None:
+                self._replace_parent(report)
+            else:
+                tracker.parent_id = parent
+            runs = tracker.children()
+            referenced = set()
+            for point in self.points():
+                run_id = point.record.mlflow_run_id
+                if run_id not in runs:
+                    self._create_child(point)
+                    report.created += 1
+                elif runs[run_id] == "RUNNING":
+                    tracker.finish_child(run_id, point.record, point.record.status)
+                    report.closed += 1
+                referenced.add(point.record.mlflow_run_id)
+            for trial in result.trials:
+                if trial.status == TrialStatus.ABANDONED and runs.get(trial.mlflow_run_id) == "RUNNING":
+                    tracker.kill_child(trial.mlflow_run_id, trial.reason)
+                    referenced.add(trial.mlflow_run_id)
+                    report.closed += 1
+            if not live:
+                for run_id in [r for r, s in runs.items() if s == "RUNNING" and r not in referenced]:
+                    tracker.kill_child(run_id, "interrupted; not in the record")
+                    report.closed += 1
+            self._sync_progress()
+            if result.status in PARENT_STATUS and (status is None or status == "RUNNING"):
+                if result.status == RunStatus.COMPLETED:
+                    self.finish_parent()
+                else:
+                    tracker.stop_parent(PARENT_STATUS[result.status])
+        return report
+
+    def _replace_parent(self, report: SyncReport) -> None:
+        """A new parent run for a record whose parent the store does not hold (a new store, an outage)."""
+        previous = self.result.mlflow_run_id
+        self.result.mlflow_run_id = self.start_parent(**({"resumed_from_run": previous} if previous else {}))
+        for trial in self.result.trials:  # an abandoned trial's run was in the other store
+            if trial.status == TrialStatus.ABANDONED:
+                trial.mlflow_run_id = None
+        self.save()
+        report.created += 1
+        report.replaced_parent = previous
+
+    def _create_child(self, point: Point) -> None:
+        record = point.record
+        record.mlflow_run_id = self.tracker.start_child(point.name, self.params_with(record.params), point.tags)
+        if isinstance(record, Baseline):
+            self.result.baseline_mlflow_run_id = record.mlflow_run_id
+        self.save()  # before closing it: a sync cut off here finds the run open and closes it
+        self.tracker.finish_child(record.mlflow_run_id, record, record.status)
+
+    def _sync_progress(self) -> None:
+        """``best_so_far_cm_s`` at the evaluations the store has no step for."""
+        logged = self.tracker.logged_steps("best_so_far_cm_s")
+        best_after = [
+            b for t, b in zip(self.result.trials, self.result.best_so_far(), strict=True) if t.status in FINISHED
+        ]
+        for step, best in enumerate(best_after, start=1):
+            if step not in logged:
+                self.tracker.log_progress(step, best)
