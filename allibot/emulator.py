@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import json
 import os
+import sys
 import tempfile
 import threading
 import time
@@ -35,16 +36,27 @@ import numpy as np
 from allibot.backends import ControlCommand
 from allibot.config import compose_config
 from allibot.config.preflight import preflight
-from allibot.control.guidance import saturate
+from allibot.control.guidance import PDSteering
 from allibot.errors import ConfigError, exit_with
 from allibot.experiment import Experiment
 from allibot.gait import SteeringOffsets
 from allibot.gait.anguilliform import AnguilliformGait
 from allibot.gait.trot import TrotGait
-from allibot.hardware.protocol import Decoder, Gait, Message, Nack, State, Type, gait_params
+from allibot.hardware.protocol import (
+    STEERING_FIELDS,
+    VERSION,
+    Decoder,
+    Gait,
+    Message,
+    Nack,
+    State,
+    Type,
+    gait_params,
+)
 from allibot.vision.calibration import FloorCalibration
 
 CONTROL_DT = 0.02
+FIRMWARE_VERSION = 2  # allibot.ino's kFirmwareVersion
 STATUS_DT = 0.1
 WIDTH, HEIGHT = 640, 480
 
@@ -93,6 +105,8 @@ class EmulatedRobot:
         self.state, self.gait_id, self.params = State.IDLE, Gait.TROT, {}
         self.error, self.started, self.last_rx, self.watchdog_trips = 0.0, 0.0, time.monotonic(), 0
         self.targets = np.zeros(12)
+        self.steering: PDSteering | None = None  # from SET_GAIT, updated per error angle as on the board
+        self.offsets, self.last_stamp_ms = SteeringOffsets(), None
         self.truth: list[dict] = []
         self.estops = 0
         self._run: dict | None = None
@@ -132,16 +146,27 @@ class EmulatedRobot:
     def handle(self, m: Message) -> None:
         self.last_rx = time.monotonic()
         ack = Message(Type.ACK, m.seq, (int(m.type), m.seq))
-        if m.type is Type.HELLO:
-            self.send(Message(Type.VERSION, m.seq, (1, 1, 12)))
+        if m.type is Type.HELLO:  # whatever its version: the host learns which protocol this robot speaks
+            self.send(Message(Type.VERSION, m.seq, (VERSION, FIRMWARE_VERSION, 12)))
+        elif m.version != VERSION:
+            self.send(Message(Type.NACK, m.seq, (int(m.type), m.seq, int(Nack.BAD_VERSION))))
+            print(
+                f"allibot.emulator: refused {m.type.name} of protocol {m.version}: this robot speaks {VERSION}",
+                file=sys.stderr,
+                flush=True,
+            )
         elif m.type is Type.SET_GAIT:
             if self.state is State.RUNNING:
                 self.send(Message(Type.NACK, m.seq, (int(m.type), m.seq, int(Nack.BAD_STATE))))
                 return
             self.gait_id, self.params = gait_params(m)
+            self.steering = PDSteering(**{name: self.params[name] for name in STEERING_FIELDS})
             self.send(ack)
         elif m.type is Type.START:
             self.state, self.started, self.error = State.RUNNING, time.monotonic(), 0.0
+            self.offsets, self.last_stamp_ms = SteeringOffsets(), None
+            if self.steering is not None:
+                self.steering.reset()
             centroid = self.centroid()
             self._run = {"start_xy": centroid.tolist(), "start_t": self.backend_time(), "reached_t": None}
             self.send(ack)
@@ -156,8 +181,12 @@ class EmulatedRobot:
             self.send(ack)
         elif m.type is Type.HEARTBEAT:
             self.send(ack)
-        elif m.type is Type.ERROR_ANGLE:
-            self.error = m.values[0]
+        elif m.type is Type.ERROR_ANGLE and self.steering is not None:
+            self.error, stamp_ms = m.values
+            # The rate's dt from the camera's timestamps, as the firmware takes it.
+            dt = 0.0 if self.last_stamp_ms is None else (stamp_ms - self.last_stamp_ms) / 1000.0
+            self.last_stamp_ms = stamp_ms
+            self.offsets = self.steering.update(self.error, dt)
 
     # Body -----------------------------------------------------------------------------
     def centroid(self) -> np.ndarray:
@@ -192,15 +221,11 @@ class EmulatedRobot:
                     self.close_run()
                     self.obs = self.backend.reset(len(self.truth))  # back at the start for the next run
                 if self.state is State.RUNNING:
-                    p, e = self.params, np.degrees(self.error)
-                    steer = SteeringOffsets(
-                        body=saturate(p["kp_body"] * e, p["body_margin"], 0.1),
-                        leg=saturate(p["kp_leg"] * e, p["leg_margin"], 0.1),
-                    )
+                    steer = self.offsets
                     if self.gait_id is Gait.ANGUILLIFORM:
                         steer = SteeringOffsets(body=steer.body)
                     t = time.monotonic() - self.started
-                    self.targets = gaits[self.gait_id].targets(t, p, steer).as_degrees()
+                    self.targets = gaits[self.gait_id].targets(t, self.params, steer).as_degrees()
                 self.backend.apply(ControlCommand(self.targets, self.error))
                 # Under the lock: the serial thread resets the same MuJoCo data on STOP, and
                 # stepping while it resets crashed the emulator (a segfault in libmujoco).

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from allibot.control.guidance import saturate
+from allibot.control.guidance import PDSteering, saturate
 from allibot.gait import SteeringOffsets
 from allibot.gait.anguilliform import AnguilliformGait
 from allibot.gait.trot import TrotGait
@@ -64,3 +64,29 @@ def test_saturation_matches(harness):
     ).stdout
     got = [float(v) for v in out.split()]
     assert np.allclose(got, [saturate(u, b, k) for u, b, k in values], atol=1e-4)
+
+
+def test_pd_steering_matches_the_python_guidance_including_the_rate_and_the_wrap(harness):
+    rng = np.random.default_rng(1)
+    lines, expected = [], []
+    for _ in range(40):
+        gains = rng.uniform(0, 2, 4).round(4)
+        slope, body_margin, leg_margin = (*rng.uniform(0.02, 0.5, 1).round(4), *rng.uniform(0, 30, 2).round(4))
+        errors = rng.uniform(-179, 179, 25).round(3)  # jumps across +-180 deg included
+        dts = rng.uniform(0.01, 0.05, 25).round(4)
+        dts[::7] = 0.0  # the same camera stamp twice: no rate
+        python = PDSteering(gains[0], gains[1], gains[2], gains[3], slope, body_margin, leg_margin)
+        for error, dt in zip(errors, dts, strict=True):
+            offsets = python.update(np.radians(error), dt)
+            expected.append((offsets.body, offsets.leg))
+        values = " ".join(f"{v}" for v in (*gains, slope, body_margin, leg_margin))
+        lines.append(
+            f"pd {values} {len(errors)} " + " ".join(f"{e} {d}" for e, d in zip(errors, dts, strict=True))
+        )
+    out = subprocess.run(
+        [str(harness)], input="\n".join(lines) + "\n", capture_output=True, text=True, check=True
+    ).stdout
+    got = np.array([[float(v) for v in line.split()] for line in out.splitlines()])
+    assert got.shape == (len(expected), 2)
+    assert np.max(np.abs(got - np.array(expected))) < 1e-3  # degrees
+    assert np.ptp(got[:, 0]) > 1.0  # the cases steer, not only sit at zero

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from allibot.hardware.protocol import GAIT_FIELDS, Decoder, Gait, Message, Type, set_gait
+from allibot.hardware.protocol import GAIT_FIELDS, Decoder, Gait, Message, Nack, Type, set_gait
 from tests.firmware_build import compile_harness
 
 
@@ -34,3 +34,11 @@ def test_firmware_acks_every_host_message_and_counts_garbage(echo):
     acks, status = replies[:-1], replies[-1]
     assert [(a.type, a.values) for a in acks] == [(Type.ACK, (int(m.type), m.seq)) for m in sent]
     assert status.type is Type.STATUS and status.values[2] == len(garbage)
+
+
+def test_firmware_refuses_a_frame_of_the_old_protocol_with_a_bad_version_nack(echo):
+    old = Message(Type.SET_GAIT, 9, version=1)  # what a version-1 host sends (its body is not read)
+    replies = Decoder().feed(
+        subprocess.run([str(echo)], input=old.encode(), capture_output=True, check=True).stdout
+    )
+    assert (replies[0].type, replies[0].values) == (Type.NACK, (int(Type.SET_GAIT), 9, int(Nack.BAD_VERSION)))

@@ -6,7 +6,17 @@ import random
 
 import pytest
 
-from allibot.hardware.protocol import BODIES, GAIT_FIELDS, Decoder, Gait, Message, Type, gait_params, set_gait
+from allibot.hardware.protocol import (
+    BODIES,
+    GAIT_FIELDS,
+    VERSION,
+    Decoder,
+    Gait,
+    Message,
+    Type,
+    gait_params,
+    set_gait,
+)
 
 
 def sample(kind: Type) -> Message:
@@ -83,3 +93,11 @@ def test_an_endless_run_without_delimiter_is_dropped():
     assert decoder.feed(b"\x01" * 1000) == []
     assert decoder.rejected == 1
     assert decoder.feed(sample(Type.ACK).encode()) == [sample(Type.ACK)]
+
+
+def test_a_frame_of_another_protocol_version_comes_out_marked_and_only_version_is_read():
+    status, version = sample(Type.STATUS), sample(Type.VERSION)
+    old_status = Message(Type.STATUS, status.seq, status.values, version=VERSION - 1)
+    old_version = Message(Type.VERSION, version.seq, version.values, version=VERSION - 1)
+    decoded = Decoder().feed(old_status.encode() + old_version.encode())
+    assert decoded == [Message(Type.STATUS, status.seq, (), version=VERSION - 1), old_version]

@@ -58,7 +58,10 @@ class OnboardSteering(Protocol):
     """The steering a robot running its gait on board is given at ``begin`` (``PDSteering`` is one)."""
 
     kp_body: float  # deg of body offset per deg of error
+    kd_body: float  # deg of body offset per deg/s of error rate
     kp_leg: float
+    kd_leg: float
+    saturation_slope: float  # k of the saturation (A_max − A) tanh(k u / 2)
     body_margin: float  # deg, A_B,max − A_B: the body offset saturates there
     leg_margin: float  # deg, A_H,max − A_H
 

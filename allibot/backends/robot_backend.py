@@ -21,7 +21,7 @@ import numpy as np
 from allibot.backends.base import Backend, ControlCommand, Observation, OnboardSteering
 from allibot.backends.config import RobotBackendConfig
 from allibot.hardware.link import LinkError, SerialLink
-from allibot.hardware.protocol import VERSION, Gait, Message, State, Type, set_gait
+from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
 from allibot.robot.geometry import RobotGeometry
 from allibot.vision.calibration import FloorCalibration
 from allibot.vision.camera import Camera, CameraError
@@ -83,17 +83,29 @@ class RobotBackend(Backend):
         super().__init__(config, geometry, control_period_s)
         self.calibration = FloorCalibration.load(config.calibration)
         self.link = SerialLink(config.port, config.baudrate)
-        hello = self.link.request(Message(Type.HELLO, self.link.next_seq()))
-        if hello.type is not Type.VERSION or hello.values[0] != VERSION:
-            raise LinkError(
-                f"backend.port: the robot on {config.port} speaks protocol {hello.values[0]}, not {VERSION}"
-            )
+        self._check_protocol()
         self.camera = Camera(config.camera)
         self.detector = MarkerDetector()
         self._run_start = 0.0
         self._tick_start = 0.0
         self._last_seen: tuple[np.ndarray, np.ndarray, float] | None = None
         self._running = False
+
+    def _check_protocol(self) -> None:
+        """HELLO; a robot of another protocol version is refused in one line (its frames,
+        even unanswered ones, name its version)."""
+        try:
+            version = self.link.request(Message(Type.HELLO, self.link.next_seq())).values[0]
+        except LinkError:
+            if self.link.peer_version is None:
+                raise
+            version = self.link.peer_version
+        if version != VERSION:
+            self.link.close()
+            raise LinkError(
+                f"backend.port: the robot on {self.config.port} speaks protocol {version}, this host "
+                f"{VERSION}: flash the firmware of this release (README, On the real robot)"
+            )
 
     # Between runs -------------------------------------------------------------------------
     def _reset(self, rng: np.random.Generator) -> Observation:
@@ -121,10 +133,7 @@ class RobotBackend(Backend):
     def begin(self, gait_name: str, params: Mapping[str, float], steering: OnboardSteering) -> None:
         values = {
             **params,
-            "kp_body": steering.kp_body,
-            "kp_leg": steering.kp_leg,
-            "body_margin": steering.body_margin,
-            "leg_margin": steering.leg_margin,
+            **{name: getattr(steering, name) for name in STEERING_FIELDS},
         }
         for message in (
             set_gait(self.link.next_seq(), GAITS[gait_name], values),

@@ -66,8 +66,9 @@ class PDSteering:
 
     def update(self, error_rad: float, dt: float) -> SteeringOffsets:
         e = math.degrees(error_rad)
-        # A wrap across ±180° is not a real rate: take the shortest change.
-        de = 0.0 if self._previous_error is None else wrap_angle_deg(e - self._previous_error) / dt
+        # A wrap across ±180° is not a real rate: take the shortest change. No time between
+        # two errors (the same camera frame twice, on the robot): no rate either.
+        de = 0.0 if self._previous_error is None or dt <= 0 else wrap_angle_deg(e - self._previous_error) / dt
         self._previous_error = e
         u_body = self.kp_body * e + self.kd_body * de
         u_leg = self.kp_leg * e + self.kd_leg * de

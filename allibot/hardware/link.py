@@ -4,12 +4,15 @@ pyserial's ``serial_for_url`` opens a device (``/dev/ttyUSB0``), a pseudo-termin
 emulator's) or a ``socket://host:port`` bridge alike. A reader thread decodes what
 arrives; ``request`` sends a message and waits for its ACK (or NACK), resending on
 timeout; a dropped link is reopened, and only when that keeps failing does a call raise
-``LinkError``.
+``LinkError``. The port is opened exclusively (an advisory ``flock``, pyserial's
+``exclusive=True``, released when the process ends): one host per robot, and a second
+allibot on a port in use is refused with one line naming it (``PortInUse``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import threading
 import time
 from collections.abc import Callable
@@ -17,11 +20,15 @@ from collections.abc import Callable
 import serial
 
 from allibot.errors import BackendFault
-from allibot.hardware.protocol import Decoder, Message, Type
+from allibot.hardware.protocol import VERSION, Decoder, Message, Type
 
 
 class LinkError(BackendFault):
     """The link is down and did not come back; the trial fails with this reason."""
+
+
+class PortInUse(LinkError):
+    """Another program holds the port: waiting would not help, so it is refused at once."""
 
 
 class SerialLink:
@@ -43,6 +50,7 @@ class SerialLink:
         self._closed = False
         self.status: Message | None = None
         self.status_time = 0.0
+        self.peer_version: int | None = None  # set when the robot's frames are of another protocol
         self.on_message: Callable[[Message], None] | None = None
         self._open()
         self._reader = threading.Thread(target=self._read_loop, name="allibot-serial", daemon=True)
@@ -54,10 +62,14 @@ class SerialLink:
         while True:
             try:
                 self._serial = serial.serial_for_url(
-                    self.port, baudrate=self.baudrate, timeout=0.05, write_timeout=0.5
+                    self.port, baudrate=self.baudrate, timeout=0.05, write_timeout=0.5, exclusive=True
                 )
                 return
             except (serial.SerialException, OSError) as exc:
+                if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK):  # the lock is another program's
+                    raise PortInUse(
+                        f"backend.port: {self.port} is in use by another program (one host per robot)"
+                    ) from None
                 if time.monotonic() > deadline:
                     raise LinkError(f"backend.port: cannot open '{self.port}' ({exc})") from None
                 time.sleep(0.2)
@@ -90,6 +102,10 @@ class SerialLink:
                 self._dispatch(message)
 
     def _dispatch(self, message: Message) -> None:
+        if message.version != VERSION:
+            self.peer_version = message.version
+            if message.type is not Type.VERSION:  # its layout may differ: only the answer to HELLO is read
+                return
         if message.type is Type.STATUS:
             self.status, self.status_time = message, time.monotonic()
         elif message.type in (Type.ACK, Type.NACK):

@@ -6,7 +6,9 @@ A frame is COBS-encoded (``cobs`` package) and ends with one 0x00 byte; decoded,
 
 with CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over everything before it. See
 docs/protocol.md. The decoder never raises on bad bytes: a frame that fails COBS, the
-CRC, the version, the type or its length is counted and dropped.
+CRC, the type or its length is counted and dropped. A frame of another protocol version
+comes out with its ``version`` (and, but for VERSION, no values): each end refuses it
+with a clear message instead of losing it in silence.
 """
 
 from __future__ import annotations
@@ -18,13 +20,13 @@ from enum import IntEnum
 
 from cobs import cobs
 
-VERSION = 1
+VERSION = 2  # 2: SET_GAIT carries the PD rates and the saturation slope
 DELIMITER = b"\x00"
 MAX_FRAME = 96  # bytes before COBS; longer runs of non-zero bytes are garbage
 
 
 class Type(IntEnum):
-    HELLO = 0x01  # host → robot: who are you?
+    HELLO = 0x01  # host → robot: who are you? (answered whatever its version)
     SET_GAIT = 0x02  # gait id + parameters + steering gains
     START = 0x03
     STOP = 0x04  # finish the run, servos to the rest pose
@@ -54,22 +56,13 @@ class Nack(IntEnum):
     BAD_STATE = 1
     BAD_PARAMS = 2
     UNKNOWN = 3
+    BAD_VERSION = 4  # the frame's protocol version is not the robot's
 
 
-GAIT_FIELDS = (
-    "A_H",
-    "A_K",
-    "A_B",
-    "T",
-    "phase_lag",
-    "body_phase",
-    "tuck_hip",
-    "tuck_knee",
-    "kp_body",
-    "kp_leg",
-    "body_margin",
-    "leg_margin",
-)
+GAIT_PARAMETERS = ("A_H", "A_K", "A_B", "T", "phase_lag", "body_phase", "tuck_hip", "tuck_knee")
+# The PD steering the robot runs on board (guidance.PDSteering's fields, in the firmware's order).
+STEERING_FIELDS = ("kp_body", "kd_body", "kp_leg", "kd_leg", "saturation_slope", "body_margin", "leg_margin")
+GAIT_FIELDS = GAIT_PARAMETERS + STEERING_FIELDS  # SET_GAIT's floats
 BODIES = {
     Type.HELLO: "",
     Type.SET_GAIT: "<B" + "f" * len(GAIT_FIELDS),
@@ -90,10 +83,11 @@ class Message:
     type: Type
     seq: int = 0
     values: tuple = field(default_factory=tuple)
+    version: int = VERSION
 
     def encode(self) -> bytes:
-        payload = struct.pack("<BBB", VERSION, int(self.type), self.seq & 0xFF)
-        payload += struct.pack(BODIES[self.type], *self.values) if BODIES[self.type] else b""
+        payload = struct.pack("<BBB", self.version, int(self.type), self.seq & 0xFF)
+        payload += struct.pack(BODIES[self.type], *self.values) if self.values else b""
         payload += struct.pack("<H", crc16(payload))
         return cobs.encode(payload) + DELIMITER
 
@@ -146,14 +140,16 @@ class Decoder:
         if len(payload) < 5 or len(payload) > MAX_FRAME:
             return None
         body, (crc,) = payload[:-2], struct.unpack("<H", payload[-2:])
-        if crc16(body) != crc or body[0] != VERSION:
+        if crc16(body) != crc:
             return None
         try:
             kind = Type(body[1])
         except ValueError:
             return None
+        if body[0] != VERSION and kind is not Type.VERSION:  # HELLO and VERSION keep their layout
+            return Message(kind, body[2], (), version=body[0])
         layout = BODIES[kind]
         data = body[3:]
         if len(data) != (struct.calcsize(layout) if layout else 0):
             return None
-        return Message(kind, body[2], struct.unpack(layout, data) if layout else ())
+        return Message(kind, body[2], struct.unpack(layout, data) if layout else (), version=body[0])

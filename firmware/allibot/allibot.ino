@@ -1,34 +1,36 @@
 // Alli-bot firmware (Arduino Nano): speaks docs/protocol.md over the ZigBee serial link,
 // runs the trot or anguilliform gait on board with the steering offsets from the host's
-// error angle (thesis 5.5-5.8), enforces joint limits, and stops the servos in the safe
-// pose when nothing arrives within the watchdog time.
+// error angle and the host's PD gains (thesis 5.5-5.8), enforces joint limits, and stops
+// the servos in the safe pose when nothing arrives within the watchdog time.
 //
-// Build: Arduino IDE or `arduino-cli compile --fqbn arduino:avr:nano firmware/allibot`
-// (docs/hardware.md). gait.h and protocol.h are plain C++ checked on the host by the tests.
-#include <Servo.h>
-
+// Build: `python firmware/build.py` (Debian's avr-gcc and Arduino core; sizes, stack and
+// loop time checked against budgets), or the Arduino IDE (docs/hardware.md). gait.h,
+// protocol.h and servo_pulses.h are plain C++ checked on the host by the tests.
 #include "gait.h"
 #include "protocol.h"
+#include "servo_pulses.h"
 
 using namespace allibot;
 
 const long kBaud = 57600;
 const unsigned long kWatchdogMs = 500;     // no frame for this long: safe pose
 const unsigned long kStatusPeriodMs = 100;
-const uint16_t kFirmwareVersion = 1;
+const uint16_t kFirmwareVersion = 2;
 // Servo pins in joint order (body head, torso, tail 2, tail 1; hips 1-4; knees 1-4).
 const uint8_t kPins[kJoints] = {2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, A0};
+// Toggled once per loop (the Nano's LED pin): a scope, or simavr, reads the loop time there.
+const uint8_t kLoopMarkerPin = 13;
 // Collision-free limits (deg) as in conf/robot/allibot.yaml; the host checks them too.
 const float kLimits[kJoints] = {40, 40, 40, 40, 45, 45, 45, 45, 45, 45, 45, 45};
 // Sign and zero of each servo horn (deg) as mounted: calibrate per robot.
 const int8_t kSign[kJoints] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1};
 const float kZero[kJoints] = {90, 90, 90, 90, 90, 90, 90, 90, 90, 90, 90, 90};
 
-Servo servos[kJoints];
 FrameReader reader;
 GaitParams params;
+PDSteering steering;
 uint8_t gait_id = 0;
-float kp_body = 1.0f, kp_leg = 0.5f, body_margin = 0.0f, leg_margin = 0.0f, error_rad = 0.0f;
+unsigned long last_error_stamp_ms = 0;  // the camera timestamp of the last error angle
 uint8_t state = 0;  // 0 idle, 1 running, 2 stopped, 3 e-stopped, 4 watchdog
 uint8_t watchdog_trips = 0;
 unsigned long started_ms = 0, last_rx_ms = 0, last_status_ms = 0;
@@ -48,7 +50,7 @@ void write_servos(const float* angles) {
     if (a > kLimits[i]) a = kLimits[i];
     if (a < -kLimits[i]) a = -kLimits[i];
     targets[i] = a;
-    servos[i].writeMicroseconds((int)(1500.0f + kSign[i] * a * (1000.0f / 90.0f)) + (int)((kZero[i] - 90) * 11.1f));
+    write_servo_us(i, (int)(1500.0f + kSign[i] * a * (1000.0f / 90.0f)) + (int)((kZero[i] - 90) * 11.1f));
   }
 }
 
@@ -61,34 +63,56 @@ float f32(const uint8_t* p) { float v; memcpy(&v, p, 4); return v; }
 
 void handle(const Frame& f) {
   last_rx_ms = millis();
+  if (f.version != kProtocolVersion) {  // a host of another release: say so, do nothing it asks
+    if (f.type == kHello) {
+      uint8_t b[4] = {kProtocolVersion, kFirmwareVersion & 0xFF, kFirmwareVersion >> 8, kJoints};
+      send(kVersion, f.seq, b, 4);
+    } else {
+      nack(f, kBadVersion);
+    }
+    return;
+  }
   switch (f.type) {
     case kHello: { uint8_t b[4] = {kProtocolVersion, kFirmwareVersion & 0xFF, kFirmwareVersion >> 8, kJoints};
                    send(kVersion, f.seq, b, 4); return; }
     case kSetGait:
-      if (state == 1) { nack(f, 1); return; }
+      if (state == 1) { nack(f, kBadState); return; }
       gait_id = f.body[0];
       params.A_H = f32(f.body + 1); params.A_K = f32(f.body + 5); params.A_B = f32(f.body + 9);
       params.T = f32(f.body + 13); params.phase_lag = f32(f.body + 17); params.body_phase = f32(f.body + 21);
-      params.tuck_hip = f32(f.body + 25); params.tuck_knee = f32(f.body + 29); kp_body = f32(f.body + 33);
-      kp_leg = f32(f.body + 37); body_margin = f32(f.body + 41); leg_margin = f32(f.body + 45);
-      if (!(params.T > 0.0f) || gait_id > 1) { nack(f, 2); return; }
+      params.tuck_hip = f32(f.body + 25); params.tuck_knee = f32(f.body + 29);
+      steering.kp_body = f32(f.body + 33); steering.kd_body = f32(f.body + 37); steering.kp_leg = f32(f.body + 41);
+      steering.kd_leg = f32(f.body + 45); steering.saturation_slope = f32(f.body + 49);
+      steering.body_margin = f32(f.body + 53); steering.leg_margin = f32(f.body + 57);
+      if (!(params.T > 0.0f) || gait_id > 1) { nack(f, kBadParameters); return; }
       ack(f); return;
-    case kStart: state = 1; started_ms = millis(); error_rad = 0.0f; ack(f); return;
+    case kStart: state = 1; started_ms = millis(); steering.reset(); ack(f); return;
     case kStop: state = 2; safe_pose(); ack(f); return;
     case kEstop: state = 3; safe_pose(); ack(f); return;
     case kHeartbeat: ack(f); return;
-    case kErrorAngle: error_rad = f32(f.body); return;  // at 30 Hz: no ack, the status reports
-    default: nack(f, 3);
+    case kErrorAngle: {  // at the control rate: no ack, the status reports
+      unsigned long stamp;
+      memcpy(&stamp, f.body + 4, 4);
+      // The rate's dt from the camera's timestamps, as the host measured the errors.
+      float dt = steering.has_previous ? (stamp - last_error_stamp_ms) / 1000.0f : 0.0f;
+      last_error_stamp_ms = stamp;
+      steering.update(f32(f.body) * 180.0f / kPi, dt);
+      return;
+    }
+    default: nack(f, kUnknownType);
   }
 }
 
 void setup() {
   Serial.begin(kBaud);
-  for (int i = 0; i < kJoints; ++i) servos[i].attach(kPins[i]);
+  pinMode(kLoopMarkerPin, OUTPUT);
+  steering.reset();
   safe_pose();
+  start_servo_pulses(kPins);
 }
 
 void loop() {
+  digitalWrite(kLoopMarkerPin, !digitalRead(kLoopMarkerPin));
   Frame f;
   while (Serial.available() > 0) {
     if (reader.push((uint8_t)Serial.read(), &f)) handle(f);
@@ -100,9 +124,9 @@ void loop() {
     safe_pose();
   }
   if (state == 1) {
-    float t = (now - started_ms) / 1000.0f, e = error_rad * 180.0f / kPi, out[kJoints];
-    float gb = saturate(kp_body * e, body_margin, 0.1f), gl = saturate(kp_leg * e, leg_margin, 0.1f);
-    if (gait_id == 0) trot(t, params, gb, gl, out); else anguilliform(t, params, gb, out);
+    float t = (now - started_ms) / 1000.0f, out[kJoints];
+    if (gait_id == 0) trot(t, params, steering.body, steering.leg, out);
+    else anguilliform(t, params, steering.body, out);
     write_servos(out);
   }
   if (now - last_status_ms >= kStatusPeriodMs) {

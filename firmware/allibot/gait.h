@@ -1,4 +1,4 @@
-// Alli-bot gaits and steering saturation, the firmware's copy of allibot/gait/ and
+// Alli-bot gaits and PD steering, the firmware's copy of allibot/gait/ and
 // allibot/control/guidance.py. Plain C++ (no Arduino headers) so the host tests compile
 // it with g++ and check it against the Python at the same times and parameters
 // (tests/test_firmware_parity.py, within 0.1 degree).
@@ -84,5 +84,35 @@ inline void anguilliform(float t, const GaitParams& p, float gamma_body, float o
 inline float saturate(float u, float bound, float slope) {
   return (bound > 0.0f ? bound : 0.0f) * tanhf(slope * u / 2.0f);
 }
+
+inline float wrap_degrees(float angle) {
+  float a = fmodf(angle + 180.0f, 360.0f);
+  if (a < 0.0f) a += 360.0f;
+  return a - 180.0f;
+}
+
+// PD on the error angle (deg) into the body and leg offsets, each saturated to its margin:
+// guidance.PDSteering, updated once per error angle received.
+struct PDSteering {
+  float kp_body, kd_body, kp_leg, kd_leg, saturation_slope, body_margin, leg_margin;
+  float body, leg;  // the offsets (deg) the gait uses until the next update
+  bool has_previous;
+  float previous_error;
+
+  void reset() {
+    has_previous = false;
+    body = leg = 0.0f;
+  }
+
+  // ``dt`` s since the previous error angle; not positive: no rate this time.
+  void update(float error_deg, float dt) {
+    // A wrap across +-180 deg is not a real rate: take the shortest change.
+    float rate = has_previous && dt > 0.0f ? wrap_degrees(error_deg - previous_error) / dt : 0.0f;
+    has_previous = true;
+    previous_error = error_deg;
+    body = saturate(kp_body * error_deg + kd_body * rate, body_margin, saturation_slope);
+    leg = saturate(kp_leg * error_deg + kd_leg * rate, leg_margin, saturation_slope);
+  }
+};
 
 }  // namespace allibot

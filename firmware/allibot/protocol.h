@@ -8,13 +8,16 @@
 
 namespace allibot {
 
-const uint8_t kProtocolVersion = 1;
+const uint8_t kProtocolVersion = 2;  // 2: SET_GAIT carries the PD rates and the saturation slope
 const size_t kMaxPayload = 96;
 
 enum MessageType : uint8_t {
   kHello = 0x01, kSetGait = 0x02, kStart = 0x03, kStop = 0x04, kEstop = 0x05, kHeartbeat = 0x06,
   kErrorAngle = 0x07, kAck = 0x80, kVersion = 0x81, kNack = 0x82, kStatus = 0x83,
 };
+
+enum NackReason : uint8_t { kBadState = 1, kBadParameters = 2, kUnknownType = 3, kBadVersion = 4 };
+const int kSetGaitFloats = 8 + 7;  // gait parameters, then the PD steering
 
 inline uint16_t crc16(const uint8_t* data, size_t n) {
   uint16_t crc = 0xFFFF;
@@ -70,7 +73,7 @@ inline size_t cobs_decode(const uint8_t* in, size_t n, uint8_t* out, size_t room
 inline int body_length(uint8_t type) {
   switch (type) {
     case kHello: case kStart: case kStop: case kEstop: case kHeartbeat: return 0;
-    case kSetGait: return 1 + 12 * 4;
+    case kSetGait: return 1 + kSetGaitFloats * 4;
     case kErrorAngle: return 4 + 4;
     case kAck: return 2;
     case kVersion: return 4;
@@ -81,18 +84,20 @@ inline int body_length(uint8_t type) {
 }
 
 struct Frame {
-  uint8_t type, seq;
+  uint8_t version, type, seq;  // a version other than kProtocolVersion: refuse it, body unread
   uint8_t body[kMaxPayload];
   size_t length;
 };
 
-// Validate a decoded payload (version, type, length, CRC) into a Frame.
+// Validate a decoded payload (CRC, type, length) into a Frame. A frame of another
+// protocol version is kept, so that the robot can refuse it instead of ignoring the host.
 inline bool parse(const uint8_t* payload, size_t n, Frame* frame) {
   if (n < 5 || n > kMaxPayload) return false;
   uint16_t crc = (uint16_t)payload[n - 2] | ((uint16_t)payload[n - 1] << 8);
-  if (crc16(payload, n - 2) != crc || payload[0] != kProtocolVersion) return false;
+  if (crc16(payload, n - 2) != crc) return false;
   int expected = body_length(payload[1]);
-  if (expected < 0 || (size_t)expected != n - 5) return false;
+  if (expected < 0 || (payload[0] == kProtocolVersion && (size_t)expected != n - 5)) return false;
+  frame->version = payload[0];
   frame->type = payload[1];
   frame->seq = payload[2];
   frame->length = n - 5;
