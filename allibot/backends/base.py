@@ -15,6 +15,7 @@ from typing import Generic, Protocol, TypeVar
 import numpy as np
 
 from allibot.backends.config import BackendConfig, SimulatorConfig, TerrainConfig
+from allibot.physics.servo import ServoResponse
 from allibot.physics.water import WaterModel
 from allibot.robot.geometry import JOINT_NAMES, RobotGeometry
 
@@ -203,6 +204,8 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
             else WaterModel(terrain.water, np.array([link.half_size for link in geometry.links]))
         )
         self.slope_deg = 0.0 if self.water is not None else slope_deg  # the water surface is level
+        servo = geometry.servo
+        self.servo_response = ServoResponse(servo["lag_s"], servo["deadband_deg"], len(JOINT_NAMES))
         # The root link's centre starts here: afloat at its draft, or standing on the ground.
         self.start_height = (
             self.water.equilibrium_height(geometry.total_mass)
@@ -210,6 +213,15 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
             else geometry.link_height + 0.003
         )
         self._build(terrain)
+
+    def reset(self, seed: int) -> Observation:
+        self.servo_response.reset()
+        return super().reset(seed)
+
+    def advance(self, duration: float) -> Observation:
+        """As ``Backend.advance``, the engine tracking the set-points as a real servo
+        receives them: deadband and lag (``robot.servo.deadband_deg``, ``lag_s``)."""
+        return self._advance(duration, self.servo_response.follow(self._setpoint, duration))
 
     @abstractmethod
     def _build(self, terrain: TerrainConfig) -> None:
