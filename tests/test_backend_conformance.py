@@ -168,3 +168,79 @@ def test_state_stays_finite_under_a_fast_gait(backend):
         backend.apply(ControlCommand(joint_targets_deg=np.full(12, 30.0 * s), error_rad=0.0))
         obs = backend.advance(DT)
     assert obs.finite and np.isfinite(obs.red_xy).all()
+
+
+# The physical keys a calibration fits (docs/calibration.md): each moves every engine the documented way.
+def joint_amplitude_deg(backend, joint: int, amplitude: float, period: float, seconds: float) -> float:
+    """Peak-to-peak / 2 of a joint's measured angle over the last period of a sine command."""
+    backend.reset(0)
+    measured = []
+    for k in range(round(seconds / DT)):
+        targets = np.zeros(12)
+        targets[joint] = amplitude * math.sin(2 * math.pi * k * DT / period)
+        backend.apply(ControlCommand(joint_targets_deg=targets, error_rad=0.0))
+        measured.append(backend.advance(DT).joints_deg[joint])
+    last = np.array(measured[-round(period / DT) :])
+    return float(last.max() - last.min()) / 2
+
+
+@pytest.mark.parametrize("engine", SIM_BACKENDS)
+def test_servo_lag_shrinks_the_joint_amplitude_at_a_short_period(engine):
+    # A first-order lag of τ = 0.1 s passes a 2.5 Hz sine at 1 / √(1 + (2π · 2.5 · 0.1)²) = 0.54 of its amplitude.
+    amplitudes = {}
+    for lag in (0.0, 0.1):
+        backend, _ = make_backend(engine, f"robot.servo.lag_s={lag}")
+        amplitudes[lag] = joint_amplitude_deg(backend, 0, 10.0, 0.4, 1.6)
+        backend.close()
+    assert amplitudes[0.0] > 7.0, amplitudes  # the ideal servo nearly follows
+    assert amplitudes[0.1] < 0.75 * amplitudes[0.0], amplitudes
+
+
+@pytest.mark.parametrize("engine", SIM_BACKENDS)
+def test_a_set_point_change_inside_the_deadband_does_not_move_the_joint(engine):
+    moved = {}
+    for step in (0.6, 2.0):
+        backend, _ = make_backend(engine, "robot.servo.deadband_deg=1.0")
+        backend.reset(0)
+        targets = np.zeros(12)
+        targets[0] = step
+        moved[step] = float(hold(backend, targets, 0.6).joints_deg[0])
+        backend.close()
+    assert abs(moved[0.6]) < 0.3 and moved[2.0] > 1.5, moved
+
+
+@pytest.mark.parametrize("engine", SIM_BACKENDS)
+def test_a_heavier_robot_floats_lower(engine):
+    heights = {}
+    for scale in (1.0, 1.3):
+        backend, _ = make_backend(engine, "terrain=water", f"robot.mass_scale={scale}")
+        backend.reset(0)
+        heights[scale] = float(hold(backend, np.zeros(12), 1.0).height_m)
+        backend.close()
+    assert heights[1.3] < heights[1.0] - 0.002, heights
+
+
+def test_mass_scale_scales_every_mass_of_the_robot():
+    from allibot.config import compose_config
+    from allibot.robot import build_geometry
+
+    cfg = compose_config(["robot.mass_scale=1.15"])
+    r = cfg.robot  # the total from the config itself, not from the geometry under test
+    wheels = sum(len(link.wheels) for link in r.links)
+    nominal = sum(link.mass for link in r.links) + 4 * (r.leg.thigh_mass + r.leg.shank_mass + r.leg.foot_mass)
+    nominal += wheels * r.wheel.mass
+    assert build_geometry(cfg.robot).total_mass == pytest.approx(1.15 * nominal)
+
+
+@pytest.mark.parametrize("engine", SIM_BACKENDS)
+def test_feet_with_less_grip_trot_slower(engine):
+    from allibot.config import compose_config
+    from allibot.experiment import Experiment
+
+    speeds = {}
+    for grip in (1.0, 0.5):
+        experiment = Experiment(compose_config([f"backend={engine}", f"robot.leg.foot_grip={grip}"]))
+        params = experiment.params_with({"A_K": 15.0, "A_B": 30.0, "T": 4.0})
+        speeds[grip] = experiment.evaluate_point(params, 1, point=0).mean_speed_cm_s
+        experiment.close()
+    assert speeds[0.5] < 0.97 * speeds[1.0], speeds

@@ -95,7 +95,7 @@ def build_spec(
             mass=geometry.shank_mass,
             rgba=[0.8, 0.6, 0.2, 1],
         )
-        _robot_geom(
+        foot = _robot_geom(
             knee,
             mujoco.mjtGeom.mjGEOM_SPHERE,
             name=f"{leg.name}_foot",
@@ -104,16 +104,20 @@ def build_spec(
             mass=geometry.foot_mass,
             rgba=[0.1, 0.1, 0.1, 1],
         )
+        # Above the ground's priority: a foot's contact takes the floor's friction times its grip.
+        foot.priority = 2
+        foot.friction = [friction * geometry.foot_grip, 0.005, 0.0001]
 
     for name, marker in (("red_marker", geometry.red_marker), ("green_marker", geometry.green_marker)):
         bodies[marker.link].add_site(name=name, pos=marker.pos, size=[0.015, 0, 0], rgba=marker.rgba)
     return spec
 
 
-def _robot_geom(body, geom_type, mass: float, rgba, name: str = "", **placement) -> None:
+def _robot_geom(body, geom_type, mass: float, rgba, name: str = "", **placement) -> mujoco.MjsGeom:
     geom = body.add_geom(name=name, type=geom_type, mass=mass, rgba=rgba, **placement)
     geom.contype, geom.conaffinity = ROBOT_CONTYPE, GROUND_CONTYPE
     geom.condim = 3
+    return geom
 
 
 def _servo_joint(spec, body, name: str, axis, geometry: RobotGeometry) -> None:

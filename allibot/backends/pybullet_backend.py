@@ -71,8 +71,12 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
         self._servos = [joints[n] for n in JOINT_NAMES]
         self._wheels = [j for n, j in joints.items() if n.endswith("_axle")]
         self._all_joints = list(joints.values())
+        # Bullet multiplies the two bodies' coefficients: the ground's times 1, or times the
+        # feet's grip for the shank (the foot sphere is part of that link).
+        shanks = {links[f"{leg.name}_shank"] for leg in geometry.legs}
         for link in [-1, *links.values()]:
-            p.changeDynamics(self.robot, link, lateralFriction=1.0, physicsClientId=c)
+            grip = geometry.foot_grip if link in shanks else 1.0
+            p.changeDynamics(self.robot, link, lateralFriction=grip, physicsClientId=c)
         for j in self._wheels:  # passive: no motor holding the axle
             p.setJointMotorControl2(self.robot, j, p.VELOCITY_CONTROL, force=0, physicsClientId=c)
         self._markers = [(links[m.link], np.asarray(m.pos)) for m in (geometry.red_marker, geometry.green_marker)]

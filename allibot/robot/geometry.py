@@ -75,6 +75,7 @@ class RobotGeometry:
     wheel_mass: float
     wheel_damping: float
     servo: dict = field(default_factory=dict)
+    foot_grip: float = 1.0  # the feet's friction: the floor's times this
 
     def in_root_frame(self, link_name: str, pos: np.ndarray) -> np.ndarray:
         """A point of a spine link (its body frame) in the root's frame at the zero pose."""
@@ -117,6 +118,7 @@ def build_geometry(robot) -> RobotGeometry:
     gap = robot.joint_gap
     z_link = leg.shank_length + leg.foot_radius - leg.foot_preload
     wheel_r = robot.wheel.radius
+    mass = float(robot.mass_scale)  # every mass below is scaled by it
 
     def wheels_of(cfg, center_x: float) -> tuple[np.ndarray, ...]:
         return tuple(np.array([center_x, y, wheel_r - z_link]) for y in cfg.wheels)
@@ -134,7 +136,7 @@ def build_geometry(robot) -> RobotGeometry:
             np.zeros(3),
             np.zeros(3),
             half(front),
-            front.mass,
+            front.mass * mass,
             wheels_of(front, 0.0),
         ),
         Link(
@@ -145,7 +147,7 @@ def build_geometry(robot) -> RobotGeometry:
             np.array([front.length / 2 + gap / 2, 0, 0]),
             np.array([gap / 2 + head.length / 2, 0, 0]),
             half(head),
-            head.mass,
+            head.mass * mass,
             wheels_of(head, gap / 2 + head.length / 2),
         ),
     ]
@@ -163,7 +165,7 @@ def build_geometry(robot) -> RobotGeometry:
                 np.array([-parent_len_behind - gap / 2, 0, 0]),
                 center,
                 half(cfg),
-                cfg.mass,
+                cfg.mass * mass,
                 wheels_of(cfg, center[0]),
             )
         )
@@ -204,18 +206,21 @@ def build_geometry(robot) -> RobotGeometry:
         green_marker=marker(robot.green_marker, "robot.green_marker"),
         link_height=z_link,
         joint_limits_deg=limits,
-        thigh_mass=leg.thigh_mass,
-        shank_mass=leg.shank_mass,
+        thigh_mass=leg.thigh_mass * mass,
+        shank_mass=leg.shank_mass * mass,
         thigh_radius=0.008,
         foot_radius=leg.foot_radius,
-        foot_mass=leg.foot_mass,
+        foot_mass=leg.foot_mass * mass,
         wheel_radius=wheel_r,
-        wheel_mass=robot.wheel.mass,
+        wheel_mass=robot.wheel.mass * mass,
         wheel_damping=robot.wheel.axle_damping,
+        foot_grip=float(leg.foot_grip),
         servo={
             "stall_torque_nm": robot.servo.stall_torque_nm,
             "max_speed_deg_s": robot.servo.max_speed_deg_s,
             "kp_nm_per_rad": robot.servo.kp_nm_per_rad,
             "damping_ratio": robot.servo.damping_ratio,
+            "lag_s": robot.servo.lag_s,
+            "deadband_deg": robot.servo.deadband_deg,
         },
     )
