@@ -15,7 +15,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from allibot.config.compose import CONF_DIR
+from allibot.config.compose import CONF_DIR, apply_calibration
 from allibot.config.preflight import preflight
 from allibot.config.schema import register_configs
 from allibot.config.validate import validate, warnings_for
@@ -41,6 +41,7 @@ def fail(message: str) -> NoReturn:
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def run(cfg: DictConfig) -> float | None:
     try:
+        apply_calibration(cfg)
         validate(cfg)
     except ConfigError as exc:
         fail(str(exc))
@@ -67,6 +68,10 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
         except KeyboardInterrupt:
             print("allibot: interrupted: the robot was stopped; no result written", file=sys.stderr)
             sys.exit(EXIT_INTERRUPTED)
+    if cfg.mode == "calibrate":
+        from allibot.sim2real.calibration import run_calibrate
+
+        return run_calibrate(cfg, run_dir)["after"]["msle"]
     from allibot.optim.run import run_optimize
 
     hydra_cfg = HydraConfig.get()

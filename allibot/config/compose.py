@@ -9,6 +9,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from allibot.config.schema import register_configs
+from allibot.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 GROUPS = ("robot", "terrain", "gait", "backend", "optimizer")  # the groups whose option a saved config names
@@ -46,3 +47,27 @@ def _merge_known(typed: DictConfig, saved: DictConfig) -> None:
             typed[key] = OmegaConf.merge(node, value)  # the saved list, its items typed (robot.links)
         else:
             typed[key] = value  # a value, or a free-form mapping replaced whole (gait.search_space)
+
+
+def apply_calibration(cfg: DictConfig) -> None:
+    """``calibration=<calibrated.yaml>``: the keys ``mode=calibrate`` fitted, set on the config.
+
+    The file maps full config keys to values (``robot.leg.foot_grip: 0.62``). Its values
+    win over the same keys given on the command line: a calibration is a whole, and a key
+    changed by hand belongs in the file (docs/calibration.md)."""
+    if cfg.calibration is None:
+        return
+    path = Path(cfg.calibration)
+    if not path.is_file():
+        raise ConfigError(f"calibration: no file '{path}'; give a calibrated.yaml written by mode=calibrate")
+    try:
+        values = OmegaConf.to_container(OmegaConf.load(path))
+    except Exception as exc:
+        raise ConfigError(f"calibration: '{path}' is not YAML ({type(exc).__name__})") from None
+    if not isinstance(values, dict):
+        raise ConfigError(f"calibration: '{path}' must map config keys to values, e.g. robot.leg.foot_grip: 0.6")
+    for key, value in values.items():
+        current = OmegaConf.select(cfg, str(key), default=None)
+        if not isinstance(current, int | float) or isinstance(current, bool):
+            raise ConfigError(f"calibration: '{key}' in {path} is not a numeric config key")
+        OmegaConf.update(cfg, str(key), float(value), merge=False)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
-from allibot.config.compose import compose_config
+from allibot.config.compose import apply_calibration, compose_config
 from allibot.config.errors import one_line
 from allibot.config.validate import validate
 from allibot.errors import ConfigError
@@ -72,4 +72,5 @@ def preflight(argv: list[str]) -> None:
             raise
         except Exception as exc:  # composition: unknown option, wrong type, unknown key
             raise ConfigError(one_line(exc)) from None
+        apply_calibration(cfg)
         validate(cfg)

@@ -46,6 +46,9 @@ class ServoConfig:
     max_speed_deg_s: float = 300.0  # HK15328D no-load ≈ 0.20 s / 60° at 6 V
     kp_nm_per_rad: float = 6.0  # position loop stiffness of the servo model
     damping_ratio: float = 1.0
+    # How the set-point reaches that loop (allibot/physics/servo.py); 0 keeps it ideal.
+    lag_s: float = 0.0  # first-order lag of the tracked set-point, s
+    deadband_deg: float = 0.0  # set-point changes smaller than this are ignored, deg
 
 
 @dataclass
@@ -59,6 +62,7 @@ class LegConfig:
     foot_preload: float = MISSING  # m the foot would sink below the wheel plane at knee = 0
     hip_limit_deg: float = MISSING  # collision-free |hip| (A_H max)
     knee_limit_deg: float = MISSING  # collision-free |knee| (A_K max)
+    foot_grip: float = 1.0  # the feet's friction is the floor's times this (worn, dusty rubber < 1)
     front_hip_offset: float = MISSING  # m, hip position from the front torso centre, forward positive
     rear_hip_offset: float = MISSING  # m, hip position from the rear torso centre, forward positive
 
@@ -86,6 +90,7 @@ class RobotConfig:
     leg: LegConfig = field(default_factory=LegConfig)
     wheel: WheelConfig = field(default_factory=WheelConfig)
     servo: ServoConfig = field(default_factory=ServoConfig)
+    mass_scale: float = 1.0  # every link, leg and wheel mass times this (cables, screws, glue, a wet skin)
     red_marker: MarkerConfig = field(default_factory=MarkerConfig)
     green_marker: MarkerConfig = field(default_factory=MarkerConfig)
 
@@ -149,12 +154,34 @@ class TrackingConfig:
     experiment: str = "allibot"
 
 
+def default_calibration_parameters() -> dict[str, list[float]]:
+    """What a lab would fit first: the feet's grip, the servos' lag and strength, the mass."""
+    return {
+        "robot.leg.foot_grip": [0.3, 1.5],
+        "robot.servo.lag_s": [0.0, 0.2],
+        "robot.servo.stall_torque_nm": [0.4, 1.5],
+        "robot.mass_scale": [0.8, 1.4],
+    }
+
+
+@dataclass
+class CalibrateConfig:
+    """``mode=calibrate``: fit physical keys so the simulator predicts measured speeds (docs/calibration.md)."""
+
+    data: str | None = None  # a run dir, a result.json, or a CSV of measured points
+    parameters: dict[str, list[float]] = field(default_factory=default_calibration_parameters)  # key: [low, high]
+    evaluations: int = 24  # simulator fits tried (Ax trials), initial Sobol points included
+    seed_points: int = 8  # of them, Sobol
+    hold_out: float = 0.0  # points kept out of the fit and scored: a count (>= 1) or a fraction (< 1)
+
+
 @dataclass
 class AllibotConfig:
     mode: str = "optimize"
     seed: int = 0
     slope: float = 0.0  # degrees, uphill positive
     resume: str | None = None
+    calibration: str | None = None  # a calibrated.yaml (mode=calibrate) applied on top of the config
     robot: RobotConfig = MISSING
     terrain: TerrainConfig = MISSING
     gait: GaitConfig = MISSING
@@ -163,6 +190,7 @@ class AllibotConfig:
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    calibrate: CalibrateConfig = field(default_factory=CalibrateConfig)
 
 
 def seed_points_for(max_evaluations: int) -> int:

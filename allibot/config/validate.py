@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.schema import ACQUISITIONS, INCUMBENTS, NOISE_MODELS, STRATEGIES
 from allibot.errors import ConfigError
 from allibot.results import read_mode
 
-MODES = ("optimize", "evaluate")
+MODES = ("optimize", "evaluate", "calibrate")
 MAX_SLOPE_DEG = 15.0
 # What MLflow can store runs in: its file and database stores, and a tracking server.
 TRACKING_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql", "file", "http", "https", "databricks")
@@ -45,6 +45,8 @@ def validate(cfg: DictConfig) -> None:
     _validate_tracking(cfg.tracking)
     _validate_task(cfg.task)
     _validate_robot(cfg.robot)
+    if cfg.mode == "calibrate":
+        _validate_calibrate(cfg)
 
 
 def _validate_gait(cfg: DictConfig) -> None:
@@ -143,6 +145,10 @@ def _validate_robot(robot: DictConfig) -> None:
         _require(robot.wheel[key] > 0, f"robot.wheel.{key}: {robot.wheel[key]} must be > 0")
     for key in ("stall_torque_nm", "max_speed_deg_s", "kp_nm_per_rad"):
         _require(robot.servo[key] > 0, f"robot.servo.{key}: {robot.servo[key]} must be > 0")
+    for key in ("lag_s", "deadband_deg"):
+        _require(robot.servo[key] >= 0, f"robot.servo.{key}: {robot.servo[key]} must be >= 0 (0: ideal)")
+    _require(robot.mass_scale > 0, f"robot.mass_scale: {robot.mass_scale} must be > 0")
+    _require(robot.leg.foot_grip > 0, f"robot.leg.foot_grip: {robot.leg.foot_grip} must be > 0")
     _require(
         robot.leg.foot_preload < robot.leg.shank_length,
         f"robot.leg.foot_preload: {robot.leg.foot_preload} must be smaller than robot.leg.shank_length",
@@ -181,3 +187,29 @@ def warnings_for(cfg: DictConfig) -> list[str]:
     if not water and cfg.gait.name == "anguilliform":
         out.append("gait: anguilliform on land slithers on the passive wheels; the thesis walks with gait=trot")
     return out
+
+
+def _validate_calibrate(cfg: DictConfig) -> None:
+    cal = cfg.calibrate
+    _require(
+        cal.data is not None,
+        "calibrate.data: missing; give the measured points: a run dir, a result.json or a CSV",
+    )
+    _require(len(cal.parameters) > 0, "calibrate.parameters: empty; give at least one key: [low, high]")
+    for key, bounds in cal.parameters.items():
+        value = OmegaConf.select(cfg, key, default=None)
+        _require(
+            isinstance(value, int | float) and not isinstance(value, bool),
+            f"calibrate.parameters.{key}: not a numeric config key; e.g. robot.leg.foot_grip, robot.servo.lag_s, "
+            "terrain.friction, terrain.water.drag_along",
+        )
+        _require(
+            len(bounds) == 2 and bounds[0] < bounds[1],
+            f"calibrate.parameters.{key}: expected [low, high] with low < high, got {list(bounds)}",
+        )
+    _require(cal.seed_points >= 1, f"calibrate.seed_points: {cal.seed_points} must be >= 1")
+    _require(
+        cal.evaluations >= cal.seed_points,
+        f"calibrate.evaluations: {cal.evaluations} must be >= calibrate.seed_points ({cal.seed_points})",
+    )
+    _require(cal.hold_out >= 0, f"calibrate.hold_out: {cal.hold_out} must be >= 0 (a count, or a fraction < 1)")

@@ -67,3 +67,30 @@ def trajectory_plot(
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def calibration_plot(points: list[dict], path: Path) -> Path:
+    """Predicted against measured speed, before and after calibration (``calibration.json``'s points)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(4.8, 4.5), dpi=110)
+    measured = [p["measured_cm_s"] for p in points]
+    held = [p["held_out"] for p in points]
+    for key, color, label in (
+        ("predicted_before_cm_s", "tab:red", "as configured"),
+        ("predicted_after_cm_s", "tab:green", "calibrated"),
+    ):
+        xs, ys = np.array(measured), np.array([p[key] for p in points])
+        fitted = ~np.array(held, dtype=bool)
+        ax.plot(xs[fitted], ys[fitted], "o", color=color, label=label)
+        if (~fitted).any():
+            ax.plot(xs[~fitted], ys[~fitted], "s", mfc="none", color=color, label=f"{label}, held out")
+    top = max(max(p["measured_cm_s"], p["predicted_before_cm_s"], p["predicted_after_cm_s"]) for p in points)
+    ax.plot([0, top * 1.05], [0, top * 1.05], color="0.6", ls="--", lw=1, label="predicted = measured")
+    ax.set_xlabel("measured speed (cm/s)")
+    ax.set_ylabel("simulated speed (cm/s)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
