@@ -175,22 +175,13 @@ class Postgres:
         self.stop()
 
 
-def chromium(url: str, profile: Path, *, screenshot: Path | None = None, budget_ms: int = 20_000) -> str:
+def chromium(url: str, profile: Path, screenshot: Path, budget_ms: int = 20_000) -> str:
     """The page as Debian's headless Chromium renders it after ``budget_ms`` of virtual time: its DOM,
-    and with ``screenshot`` a PNG of it too (a second load of the same page)."""
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    with a PNG of it written to ``screenshot`` from the same load."""
+    browser = shutil.which("chromium")
     assert browser, "Debian's chromium is not installed (.ci/run installs it)"
-    base = [browser, *CHROMIUM_FLAGS, f"--virtual-time-budget={budget_ms}", "--window-size=1600,1000"]
-    dom = subprocess.run(
-        [*base, f"--user-data-dir={profile}", "--dump-dom", url], capture_output=True, text=True, timeout=300
-    )
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    if screenshot is not None:
-        shot = subprocess.run(
-            [*base, f"--user-data-dir={profile}", f"--screenshot={screenshot}", url],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert shot.returncode == 0 and screenshot.exists(), shot.stderr[-2000:]
-    return dom.stdout
+    args = [browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}"]
+    args += ["--window-size=1600,1000", f"--screenshot={screenshot}", "--dump-dom", url]
+    page = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert page.returncode == 0 and screenshot.exists(), page.stderr[-2000:]
+    return page.stdout

@@ -62,7 +62,7 @@ class OutageGuard:
             return None
 
     def _lost(self, exc: Exception) -> None:
-        log.warning("tracking call failed", exc_info=True)
+        log.info("tracking call failed", exc_info=True)  # to the run's log: the user gets one line
         if self.down:
             return
         self.down_since = time.monotonic()
@@ -84,7 +84,7 @@ class OutageGuard:
             with self.strict():
                 done = self.catch_up() if self.catch_up else ""
         except Exception:  # still the same outage: tried again at the next probe
-            log.warning("catching up with MLflow failed", exc_info=True)
+            log.info("catching up with MLflow failed", exc_info=True)
             return False
         lost_for = now - (self.down_since or now)
         self.down_since = None
