@@ -169,7 +169,10 @@ class CalibrateConfig:
     """``mode=calibrate``: fit physical keys so the simulator predicts measured speeds (docs/calibration.md)."""
 
     data: str | None = None  # a run dir, a result.json, or a CSV of measured points
+    # The keys a calibration may fit, with their ranges; a new one merges in:
+    # 'calibrate.parameters={terrain.friction:[0.3,1.5]}'. calibrate.fit picks some (None: all).
     parameters: dict[str, list[float]] = field(default_factory=default_calibration_parameters)  # key: [low, high]
+    fit: list[str] | None = None
     evaluations: int = 24  # simulator fits tried (Ax trials), initial Sobol points included
     seed_points: int = 8  # of them, Sobol
     hold_out: float = 0.0  # points kept out of the fit and scored: a count (>= 1) or a fraction (< 1)

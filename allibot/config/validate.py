@@ -207,6 +207,13 @@ def _validate_calibrate(cfg: DictConfig) -> None:
             len(bounds) == 2 and bounds[0] < bounds[1],
             f"calibrate.parameters.{key}: expected [low, high] with low < high, got {list(bounds)}",
         )
+    for key in cal.fit or []:
+        _require(
+            key in cal.parameters,
+            f"calibrate.fit: '{key}' has no range in calibrate.parameters; allowed: {', '.join(cal.parameters)} "
+            f"(add one with 'calibrate.parameters={{{key}:[low,high]}}')",
+        )
+    _require(cal.fit is None or len(cal.fit) > 0, "calibrate.fit: empty; name at least one key, or null for all")
     _require(cal.seed_points >= 1, f"calibrate.seed_points: {cal.seed_points} must be >= 1")
     _require(
         cal.evaluations >= cal.seed_points,

@@ -4,12 +4,13 @@ The measured points (``calibrate.data``: a run dir, a ``result.json`` or a CSV, 
 ``measurements``) are each simulated where they ran, with the run's own
 ``optimizer.repeats`` and the seeds ``mode=evaluate`` uses, so ``mode=evaluate
 calibration=<calibrated.yaml>`` at a measured point reproduces its ``after`` prediction.
-The keys in ``calibrate.parameters`` (``{key: [low, high]}``) are fitted by Bayesian
-optimization (Ax's default generation strategy, ``calibrate.evaluations`` fits of which
-``calibrate.seed_points`` Sobol, the model's own values tried first) on the mean squared
-log-speed error, ``mean((ln max(predicted, 0.1) − ln max(measured, 0.1))²)``: a relative
-error, so a slow terrain counts as much as a fast one. The simulations are deterministic
-for their seeds, so the lowest error seen is the fit.
+The keys ``calibrate.fit`` names (default: all of ``calibrate.parameters``, each
+``key: [low, high]``) are fitted by Bayesian optimization (Ax's default generation
+strategy; ``calibrate.evaluations`` fits, ``calibrate.seed_points`` of them Sobol; the
+model's own values tried first) on the mean squared log-speed error
+``mean((ln max(predicted, 0.1) − ln max(measured, 0.1))²)``: a relative error, so a slow
+terrain counts as much as a fast one. The simulations are deterministic for their seeds,
+so the lowest error seen is the fit.
 
 Writes in the run dir: ``calibrated.yaml`` (the fitted keys), ``calibration.json``
 (``docs/calibration.md``) and ``calibration.png`` (predicted against measured), and
@@ -27,6 +28,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import compose_config
+from allibot.errors import ConfigError
 from allibot.experiment import Experiment
 from allibot.progress import Progress
 from allibot.results import write_json_atomic
@@ -74,6 +76,19 @@ class Simulator:
     def __init__(self, cfg: DictConfig) -> None:
         self.cfg = cfg
         self.repeats = int(cfg.optimizer.repeats)
+
+    def check(self, points: list[Measurement]) -> None:
+        """Every point names only parameters its gait has (one line naming the first that does not)."""
+        from hydra.utils import get_class
+
+        for point in points:
+            gait = self.config_for({}, point).gait
+            allowed = get_class(gait.pattern._target_).param_names
+            if unknown := [name for name in point.params if name not in allowed]:
+                raise ConfigError(
+                    f"calibrate.data: {point.source}: '{unknown[0]}' is not a {gait.name} parameter; "
+                    f"allowed: {', '.join(allowed)}"
+                )
 
     def config_for(self, values: Mapping[str, float], point: Measurement) -> DictConfig:
         """The run's config, moved to where the point ran, with ``values`` set."""
@@ -129,14 +144,15 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
     progress = progress or Progress()
     cal = cfg.calibrate
     points, data_run = load_measurements(str(cal.data))  # bad data stops here, before anything is written
+    simulator = Simulator(cfg)
+    simulator.check(points)
     tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
     held = held_out_indices(len(points), float(cal.hold_out), int(cfg.seed))
     fit = [p for i, p in enumerate(points) if i not in held]
     out = [points[i] for i in held]
-    keys = list(cal.parameters)
+    keys = list(cal.fit) if cal.fit else list(cal.parameters)
     bounds = {k: (float(cal.parameters[k][0]), float(cal.parameters[k][1])) for k in keys}
     nominal = {k: float(OmegaConf.select(cfg, k)) for k in keys}
-    simulator = Simulator(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
     tags = {"mode": "calibrate", "backend": cfg.backend.name, "robot": cfg.robot.name, "data": str(cal.data)}
     if data_run:

@@ -5,7 +5,8 @@ parameters, the speed of each run, and where it ran (terrain, slope, gait), so t
 simulator can run the same point in the same place. From a record every measured point
 counts: the baseline, each completed trial, and the confirmation. A CSV has a row per
 point (docs/calibration.md): ``speed_cm_s`` (the mean), optionally ``terrain``,
-``slope_deg``, ``gait``, ``runs`` and ``source``; every other column is a gait parameter.
+``slope_deg``, ``gait``, and notes (``runs``, ``source``, ``baseline_cm_s``, ``improvement``);
+every other column is a gait parameter, empty where that row's gait has none.
 Lines starting with ``#`` are comments.
 """
 
@@ -21,7 +22,7 @@ from allibot.results import RESULT_FILE, EvaluateResult, OptimizationResult, Poi
 
 SPEED_COLUMN = "speed_cm_s"
 CONTEXT_COLUMNS = ("terrain", "slope_deg", "gait")
-INFO_COLUMNS = ("runs", "source")  # kept, not simulated
+INFO_COLUMNS = ("runs", "source", "baseline_cm_s", "improvement")  # read as notes, not simulated
 
 
 @dataclass

@@ -1,0 +1,147 @@
+"""mode=calibrate: a stand-in's known physical key is recovered, the fit reproduces, bad input is one line."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+import yaml
+
+from allibot.config import compose_config
+from allibot.config.compose import apply_calibration
+from allibot.errors import ConfigError
+from allibot.experiment import Experiment
+from allibot.sim2real.calibration import Simulator, held_out_indices, msle, score
+from allibot.sim2real.measurements import load_measurements
+from tests.allibot_cli import ROOT, allibot, assert_refused_in_one_line
+
+# Points where the feet's grip shows in the speed (docs/calibration.md): fast, long strides.
+POINTS = [
+    {"A_K": 30.0, "A_B": 30.0, "T": 3.0},
+    {"A_K": 15.0, "A_B": 30.0, "T": 4.0},
+    {"A_K": 25.0, "A_B": 28.0, "T": 3.5},
+]
+TRUE_GRIP = 0.5
+
+
+def stand_in_measurements(path, grip: float) -> list[float]:
+    """What a robot whose feet grip at ``grip`` measures at POINTS (one run each), as a lab's CSV."""
+    experiment = Experiment(compose_config([f"robot.leg.foot_grip={grip}", "optimizer.repeats=1"]))
+    try:
+        speeds = [experiment.evaluate_point(experiment.params_with(p), 1, point=0).mean_speed_cm_s for p in POINTS]
+    finally:
+        experiment.close()
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[*POINTS[0], "speed_cm_s", "source"])
+        writer.writeheader()
+        for point, speed in zip(POINTS, speeds, strict=True):
+            writer.writerow({**point, "speed_cm_s": speed, "source": f"stand-in, foot_grip {grip}"})
+    return speeds
+
+
+def test_calibration_recovers_the_stand_ins_foot_grip_and_evaluate_reproduces_the_fit(tmp_path):
+    data = tmp_path / "measured.csv"
+    measured = stand_in_measurements(data, TRUE_GRIP)
+    run_dir = tmp_path / "fit"
+    out = allibot(
+        "mode=calibrate",
+        f"calibrate.data={data}",
+        "calibrate.fit=[robot.leg.foot_grip]",
+        "calibrate.parameters={robot.leg.foot_grip:[0.3,1.2]}",
+        "calibrate.evaluations=10",
+        "calibrate.seed_points=4",
+        "optimizer.repeats=1",
+        f"hydra.run.dir={run_dir}",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    fitted = yaml.safe_load((run_dir / "calibrated.yaml").read_text())
+    assert set(fitted) == {"robot.leg.foot_grip"}
+    assert fitted["robot.leg.foot_grip"] == pytest.approx(TRUE_GRIP, abs=0.12)
+    record = json.loads((run_dir / "calibration.json").read_text())
+    assert record["after"]["msle"] < record["before"]["msle"]
+    assert [p["measured_cm_s"] for p in record["points"]] == pytest.approx(measured)
+    assert (run_dir / "calibration.png").exists()
+    # The calibrated model, run as mode=evaluate runs it, predicts exactly what the fit reported.
+    cfg = compose_config(["mode=evaluate", f"calibration={run_dir / 'calibrated.yaml'}", "optimizer.repeats=1"])
+    apply_calibration(cfg)
+    assert cfg.robot.leg.foot_grip == pytest.approx(fitted["robot.leg.foot_grip"])
+    experiment = Experiment(cfg)
+    try:
+        again = experiment.evaluate_point(experiment.params_with(POINTS[0]), 1, point=0).mean_speed_cm_s
+    finally:
+        experiment.close()
+    assert again == pytest.approx(record["points"][0]["predicted_after_cm_s"], rel=1e-9)
+
+
+def test_scores_against_hand_computed_values():
+    measured, predicted = [2.0, 4.0, 8.0], [2.2, 3.0, 8.0]
+    s = score(measured, predicted)
+    assert s.median_abs_rel_error == pytest.approx(0.1)  # |0.2|/2, |1|/4, 0
+    assert s.spearman == pytest.approx(1.0)  # same order
+    assert msle([1.0], [0.0]) == pytest.approx(10 * 0.0 + (0 - 2.302585093) ** 2)  # 0 counts as 0.1 cm/s
+    assert score([1.0, 2.0, 3.0], [3.0, 2.0, 1.0]).spearman == pytest.approx(-1.0)
+
+
+def test_held_out_points_are_a_count_or_a_fraction_and_leave_one_to_fit():
+    assert len(held_out_indices(10, 3, seed=0)) == 3
+    assert len(held_out_indices(10, 0.25, seed=0)) == 2  # round(2.5) to even
+    assert held_out_indices(10, 0, seed=0) == []
+    assert len(held_out_indices(2, 5, seed=0)) == 1
+    assert held_out_indices(10, 3, seed=1) == held_out_indices(10, 3, seed=1)
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("mode=calibrate", "calibrate.data"),
+        ("mode=calibrate calibrate.data=x.csv calibrate.fit=[robot.no_such_key]", "calibrate.fit"),
+        ("mode=calibrate calibrate.data=x.csv calibrate.parameters={robot.nope:[0,1]}", "calibrate.parameters"),
+        ("calibration=no_such_file.yaml", "calibration"),
+    ],
+)
+def test_bad_calibration_settings_are_one_line(tmp_path, override, key):
+    assert_refused_in_one_line(tmp_path, override, key)
+
+
+@pytest.mark.parametrize(
+    ("content", "expected"),
+    [
+        ("A_K,A_B,T\n30,30,3\n", "no 'speed_cm_s' column"),
+        ("A_K,A_B,T,speed_cm_s\n30,30,fast,4\n", "'fast' is not a number"),
+        ("A_K,wings,speed_cm_s\n30,2,4\n", "'wings' is not a trot parameter"),
+        ("# only a comment\n", "holds no measured point"),
+    ],
+)
+def test_bad_measurements_are_refused_naming_the_problem(tmp_path, content, expected):
+    data = tmp_path / "measured.csv"
+    data.write_text(content)
+    with pytest.raises(ConfigError, match="^calibrate.data: ") as refused:
+        points, _ = load_measurements(str(data))
+        Simulator(compose_config([])).check(points)
+    assert expected in str(refused.value)
+
+
+def test_a_bad_csv_is_one_line_and_nothing_is_tracked(tmp_path):
+    data = tmp_path / "measured.csv"
+    data.write_text("A_K,A_B,T\n30,30,3\n")
+    out = allibot("mode=calibrate", f"calibrate.data={data}", cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("allibot: error: calibrate.data"), lines
+    assert "Traceback" not in out.stderr and not (tmp_path / "outputs" / "mlflow.db").exists()
+
+
+def test_the_thesis_tables_load_as_five_measured_points_where_they_ran():
+    points, run = load_measurements(str(ROOT / "data" / "thesis_tables.csv"))
+    assert run is None and len(points) == 5
+    assert [(p.terrain, p.slope_deg, p.gait, p.speed_cm_s) for p in points] == [
+        ("slip", 0.0, "trot", 1.74),
+        ("rough", 0.0, "trot", 11.27),
+        ("rough", 5.0, "trot", 6.85),
+        ("rough", -5.0, "trot", 19.49),
+        ("water", 0.0, "anguilliform", 15.43),
+    ]
+    assert points[4].params == {"A_B": 29.0, "T": 5.92}  # swimming: no knee
+    Simulator(compose_config([])).check(points)
