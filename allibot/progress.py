@@ -16,6 +16,29 @@ def format_params(params: Mapping[str, float]) -> str:
     return ", ".join(f"{k}={v:.3g}" for k, v in params.items())
 
 
+def format_duration(seconds: float) -> str:
+    """``45 s``, ``3 min 05 s``, ``1 h 02 min``."""
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
+
+
+def format_done(done: int, total: int, elapsed: float, what: str) -> str:
+    """``3/10 jobs done, about 1 min 45 s left`` (``what`` = "jobs done"): the rest at the mean pace so far."""
+    text = f"{done}/{total} {what}"
+    if 0 < done < total:
+        text += f", about {format_duration(elapsed / done * (total - done))} left"
+    return text
+
+
+def stamped(elapsed: float, text: str) -> str:
+    """A progress line as every allibot tool writes it: seconds since the start, then the text."""
+    return f"[{elapsed:7.1f}s] {text}"
+
+
 class Progress:
     def __init__(self, stream: TextIO | None = None) -> None:
         self.stream = stream or sys.stderr
@@ -37,7 +60,7 @@ class Progress:
     def log(self, text: str) -> None:
         """A line that stays."""
         self._close_line()
-        self.stream.write(f"[{self.elapsed:7.1f}s] {text}\n")
+        self.stream.write(stamped(self.elapsed, text) + "\n")
         self.stream.flush()
 
     def error(self, text: str) -> None:

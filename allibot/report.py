@@ -20,7 +20,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from allibot.errors import exit_with
-from allibot.progress import format_params
+from allibot.progress import Progress, format_done, format_params
 from allibot.results import CONFIG_FILE, RESULT_FILE, Header, OptimizationResult, RunStatus, load_result
 from allibot.tracking.plots import pyplot
 from allibot.tracking.store import default_uri
@@ -70,7 +70,9 @@ def load_from_dir(folder: Path) -> list[Tracked]:
     return found
 
 
-def load_from_mlflow(experiment: str, uri: str, sweep: str | None) -> list[Tracked]:
+def load_from_mlflow(
+    experiment: str, uri: str, sweep: str | None, progress: Progress | None = None
+) -> list[Tracked]:
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
@@ -78,14 +80,18 @@ def load_from_mlflow(experiment: str, uri: str, sweep: str | None) -> list[Track
     if exp is None:
         exit_with(TOOL, f"no MLflow experiment '{experiment}' in {uri}")
     query = "attributes.status = 'FINISHED'" + (f" and tags.sweep = '{sweep}'" if sweep else "")
+    runs = client.search_runs([exp.experiment_id], filter_string=query, max_results=5000)
+    parents = [
+        r for r in runs if "mlflow.parentRunId" not in r.data.tags and r.data.tags.get("mode") == "optimize"
+    ]
     found = []
     with tempfile.TemporaryDirectory() as tmp:
-        for run in client.search_runs([exp.experiment_id], filter_string=query, max_results=5000):
-            if "mlflow.parentRunId" in run.data.tags or run.data.tags.get("mode") != "optimize":
-                continue
+        for n, run in enumerate(parents, start=1):
             result = load_result(Path(client.download_artifacts(run.info.run_id, RESULT_FILE, tmp)))
             if _completed(result):
                 found.append(Tracked(result, run.info.run_id, experiment))
+            if progress:
+                progress.log(format_done(n, len(parents), progress.elapsed, "records downloaded from MLflow"))
     return found
 
 
@@ -254,13 +260,16 @@ def response_slices(results: list[Tracked], out: Path) -> list[str] | None:
     ]
 
 
-def write_report(results: list[Tracked], out: Path, title: str) -> Path:
+def write_report(results: list[Tracked], out: Path, title: str, progress: Progress | None = None) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     sections = [f"# allibot report: {title}\n", f"{len(results)} completed optimization(s).\n"]
-    for make in (speed_vs_slope, best_so_far_by_budget, speed_per_terrain, response_slices):
+    makers = (speed_vs_slope, best_so_far_by_budget, speed_per_terrain, response_slices)
+    for n, make in enumerate(makers, start=1):
         lines = make(results, out)
         if lines:
             sections.append("\n".join(lines) + "\n")
+        if progress:
+            progress.log(f"{format_done(n, len(makers), progress.elapsed, 'figures drawn')} ({make.__name__})")
     page = out / "report.md"
     page.write_text("\n".join(sections))
     return page
@@ -288,17 +297,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sweep", default=None, help="with an experiment name: only this sweep's runs")
     parser.add_argument("--no-mlflow", action="store_true", help="do not log the report to MLflow")
     args = parser.parse_args(argv)
+    progress = Progress()
     uri = args.tracking_uri or default_uri()
     source = Path(args.source)
     if source.is_dir():
         results, sweep = load_from_dir(source), str(source.resolve())
         out = args.out or source / "report"
     else:
-        results, sweep = load_from_mlflow(args.source, uri, args.sweep), args.sweep
+        results, sweep = load_from_mlflow(args.source, uri, args.sweep, progress), args.sweep
         out = args.out or Path("outputs") / "reports" / args.source
     if not results:
         exit_with(TOOL, f"no completed optimization found in '{args.source}'")
-    page = write_report(results, out, args.source)
+    page = write_report(results, out, args.source, progress)
     print(f"wrote {page} ({len(results)} optimizations)")
     if not args.no_mlflow:
         experiment = results[0].experiment

@@ -2,12 +2,17 @@
 
 Before the first job: create the tracking store and experiment, so that parallel jobs
 do not race to create one sqlite file. Each job tags its parent run ``sweep=<sweep dir>``
-(filter in the UI with ``tags.sweep = '...'``). After the last job: one line per job.
+(filter in the UI with ``tags.sweep = '...'``). After each job: how many are done, of how
+many, and the estimated rest. After the last job: one line per job.
 """
 
 from __future__ import annotations
 
+import json
 import logging
+import math
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +20,26 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 log = logging.getLogger(__name__)
+MULTIRUN_FILE = "multirun.yaml"  # Hydra writes the sweep's own config there before the first job
+
+
+def sweep_size(multirun: DictConfig) -> int:
+    """How many jobs the basic sweeper makes: the product of every swept key's values (the command
+    line's, over ``hydra.sweeper.params``)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    params = multirun.hydra.sweeper.get("params")
+    by_key = {key: f"{key}={value}" for key, value in (params or {}).items()}
+    by_key |= {text.split("=", 1)[0]: text for text in multirun.hydra.overrides.task}
+    overrides = OverridesParser.create().parse_overrides(list(by_key.values()))
+    return math.prod(len(list(o.sweep_string_iterator())) if o.is_sweep_override() else 1 for o in overrides)
+
+
+def jobs_done(sweep_dir: Path) -> int:
+    """Jobs whose record is no longer running (records are replaced atomically: never half-written)."""
+    from allibot.results import RESULT_FILE
+
+    return sum(json.loads(p.read_text()).get("status") != "running" for p in sweep_dir.glob(f"*/{RESULT_FILE}"))
 
 
 class SweepCallback(Callback):
@@ -25,6 +50,21 @@ class SweepCallback(Callback):
 
         uri = resolve_uri(config.tracking.uri)
         ensure_experiment(open_client(uri), config.tracking.experiment, uri)
+
+    def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        """One progress line per finished job (in the job's own process, which a launcher may run anywhere)."""
+        from allibot.progress import format_done, stamped
+
+        sweep_dir = Path(config.hydra.sweep.dir)
+        multirun = sweep_dir / MULTIRUN_FILE
+        if not multirun.exists():  # not a multirun
+            return
+        total = sweep_size(OmegaConf.load(multirun))
+        elapsed = time.time() - multirun.stat().st_mtime
+        line = stamped(
+            elapsed, f"sweep {sweep_dir}: {format_done(jobs_done(sweep_dir), total, elapsed, 'jobs done')}"
+        )
+        print(line, file=sys.stderr, flush=True)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from allibot.progress import format_speed
