@@ -16,6 +16,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.backends import Backend, backend_from_config
+from allibot.backends.base import Observation
 from allibot.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
 from allibot.results import PointSummary
@@ -115,6 +116,7 @@ class Experiment:
         repeats: int,
         point: int,
         on_episode: Callable[[int, EpisodeResult], None] | None = None,
+        on_tick: Callable[[Observation], None] | None = None,
     ) -> PointResult:
         """``repeats`` runs of ``params``; a run that fails (physics blow-up, lost link or marker)
         is run again with a fresh seed, up to ``optimizer.max_retries`` times, so the point is
@@ -132,6 +134,7 @@ class Experiment:
                     steering,
                     self.task,
                     seed=episode_seed(int(self.cfg.seed), point, k, attempt),
+                    on_tick=on_tick,  # what the backend sees, each control tick (the live page)
                 )
                 if on_episode is not None:
                     on_episode(k, result)
