@@ -1,4 +1,4 @@
-"""Compile a firmware host harness (firmware/tests/*.cpp) with g++ for the parity tests."""
+"""Compile a firmware host harness (firmware/tests/*.cpp) with g++, or the firmware itself for the AVR."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
+from allibot.hardware.firmware_build import FIRMWARE, Build, ToolMissing, build
 
 
 def compile_harness(name: str, folder: Path) -> Path:
@@ -30,3 +30,11 @@ def compile_harness(name: str, folder: Path) -> Path:
         check=True,
     )
     return binary
+
+
+def build_avr_firmware(folder: Path) -> Build:
+    """firmware/allibot built for the Nano, with the simavr harness that runs it."""
+    try:
+        return build(FIRMWARE / "allibot", folder)
+    except ToolMissing as exc:
+        pytest.fail(f"the AVR toolchain is needed for the firmware tests: {exc}")

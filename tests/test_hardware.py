@@ -1,4 +1,9 @@
-"""backend=robot against the emulator: a real pty, a real MJPEG stream, real OpenCV; faults end runs cleanly."""
+"""backend=robot against the emulator: a real pty, a real MJPEG stream, real OpenCV; faults end runs cleanly.
+
+Every test runs against the Python mirror of the firmware and against the built firmware
+in simavr (``--firmware avr``, slow: the whole set takes minutes); the host runs on the
+emulator's clock (lock-step). One short run on the AVR firmware stays in every run.
+"""
 
 from __future__ import annotations
 
@@ -13,8 +18,10 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+import serial
 
-from tests.allibot_cli import ROOT, allibot
+from tests.allibot_cli import ROOT, allibot, read_record, start
+from tests.emulator_process import emulator_process, truth
 
 GOAL = 0.4
 
@@ -24,49 +31,25 @@ def start_to_goal_m(run: dict) -> float:
     return float(((GOAL - run["start_xy"][0]) ** 2 + run["start_xy"][1] ** 2) ** 0.5)
 
 
-@pytest.fixture(scope="module")
-def emulator(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("emulator")
-    calibration = folder / "calibration.json"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    log = (folder / "emulator.log").open("w")  # a file, not a pipe: a full pipe would block the emulator
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "allibot.emulator", "--goal", str(GOAL), "--calibration", str(calibration)],
-        stdout=subprocess.PIPE,
-        stderr=log,
-        text=True,
-        env=env,
-    )
-    info = {}
-    while len(info) < 3:
-        line = proc.stdout.readline()
-        assert line, (folder / "emulator.log").read_text()
-        key, _, value = line.strip().partition(": ")
-        info[key] = value
-    base = info["camera"].rsplit("/", 1)[0]
-    yield {"port": info["serial"], "camera": info["camera"], "calibration": info["calibration"], "http": base}
-    proc.terminate()
-    proc.wait(timeout=10)
-    log.close()
+@pytest.fixture(scope="module", params=["mirror", pytest.param("avr", marks=pytest.mark.slow)])
+def emulator(request, tmp_path_factory):
+    with emulator_process(tmp_path_factory.mktemp("emulator"), request.param, GOAL) as info:
+        yield info
 
 
 def robot_args(emu, tmp_path, *extra):
     return [
         "backend=robot",
-        f"backend.port={emu['port']}",
+        f"backend.port={emu['serial']}",
         f"backend.camera={emu['camera']}",
         f"backend.calibration={emu['calibration']}",
+        f"backend.clock={emu['clock']}",
         "backend.interactive=false",
         f"task.goal_distance_m={GOAL}",
         "task.timeout_s=40",
         *extra,
         f"hydra.run.dir={tmp_path / 'run'}",
     ]
-
-
-def truth(emu) -> dict:
-    with urllib.request.urlopen(f"{emu['http']}/truth", timeout=5) as reply:
-        return json.loads(reply.read())
 
 
 def fault_when_running(emu, kind: str, seconds: float, after_s: float = 1.5) -> threading.Thread:
@@ -173,3 +156,34 @@ def test_a_port_with_no_robot_is_one_clear_line(tmp_path):
 
 def test_emulator_calibration_file_exists(emulator):
     assert Path(emulator["calibration"]).exists()
+
+
+@pytest.fixture(scope="module")
+def avr_emulator(tmp_path_factory):
+    with emulator_process(tmp_path_factory.mktemp("avr-emulator"), "avr", GOAL) as info:
+        yield info
+
+
+def test_a_run_on_the_avr_firmware_reaches_the_goal_at_the_true_speed_and_keeps_its_port_to_itself(
+    avr_emulator, tmp_path
+):
+    extra = ("mode=evaluate", "optimizer.repeats=1", "guidance.kd_body=0.2")
+    run = start(tmp_path, *robot_args(avr_emulator, tmp_path / "first", *extra))
+    deadline = time.monotonic() + 120
+    while truth(avr_emulator)["state"] != "RUNNING" and time.monotonic() < deadline:
+        time.sleep(0.05)
+    # A second program on the port while the run holds it: refused, the run unharmed.
+    second = allibot(*robot_args(avr_emulator, tmp_path / "second", "mode=evaluate"), cwd=tmp_path)
+    assert second.returncode == 2
+    assert second.stderr.strip().splitlines() == [
+        f"allibot: error: backend.port: {avr_emulator['serial']} is in use by another program (one host per robot)"
+    ]
+    with pytest.raises(serial.SerialException, match="exclusively lock"):
+        serial.Serial(avr_emulator["serial"], exclusive=True)  # any program that asks for the port alone
+    _, stderr = run.communicate(timeout=300)
+    assert run.returncode == 0, stderr[-3000:]
+    result = read_record(tmp_path / "first" / "run")
+    (true_run,) = truth(avr_emulator)["runs"]
+    assert result["episode_statuses"] == ["reached"] and true_run["final_distance_m"] <= 0.05 + 0.005
+    assert result["speeds_cm_s"][0] == pytest.approx(true_run["speed_cm_s"], rel=0.05)
+    assert true_run["steering"]["kd_body"] == pytest.approx(0.2)  # every gain reached the firmware

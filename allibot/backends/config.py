@@ -63,3 +63,4 @@ class RobotBackendConfig(BackendConfig):
     max_frame_age_s: float = 0.5  # s; a newest frame older than this: the camera stalled
     marker_lost_s: float = 1.0  # s a marker may stay unseen (its last position held) before the run fails
     status_timeout_s: float = 1.5  # s without STATUS from the robot: the link is down
+    clock: str = ""  # the emulator's clock file: run on its simulated time (lock-step); empty: the wall clock

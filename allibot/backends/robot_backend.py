@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import contextlib
 import sys
-import time
 from collections.abc import Mapping
 
 import numpy as np
 
 from allibot.backends.base import Backend, ControlCommand, Observation, OnboardSteering
 from allibot.backends.config import RobotBackendConfig
+from allibot.clock import SharedClock, WallClock
 from allibot.hardware.link import LinkError, SerialLink
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
 from allibot.robot.geometry import RobotGeometry
@@ -49,7 +49,10 @@ class RobotBackend(Backend):
       the operator before each run (default true); ``max_frame_age_s`` newest frame older
       than this, s: the camera stalled (default 0.5); ``marker_lost_s`` s a marker may stay
       unseen, its last position held, before the run fails (default 1.0);
-      ``status_timeout_s`` s without a STATUS frame: the link is down (default 1.5).
+      ``status_timeout_s`` s without a STATUS frame: the link is down (default 1.5);
+      ``clock`` the emulator's clock file (it prints ``clock: <file>``): every time and
+      timeout is then read in simulated time, in lock-step with the emulator (default
+      empty: the wall clock).
     - ``geometry``: the ``RobotGeometry`` of ``conf/robot`` (the host's joint limits).
     - ``control_period_s``: s between two commands (1 / ``task.control_hz``, default 0.02).
 
@@ -82,9 +85,11 @@ class RobotBackend(Backend):
     def __init__(self, config: RobotBackendConfig, geometry: RobotGeometry, control_period_s: float) -> None:
         super().__init__(config, geometry, control_period_s)
         self.calibration = FloorCalibration.load(config.calibration)
-        self.link = SerialLink(config.port, config.baudrate)
+        # The emulator's simulated time when it names its clock file, else the wall clock.
+        self.clock = SharedClock(config.clock) if config.clock else WallClock()
+        self.link = SerialLink(config.port, config.baudrate, clock=self.clock)
         self._check_protocol()
-        self.camera = Camera(config.camera)
+        self.camera = Camera(config.camera, clock=self.clock)
         self.detector = MarkerDetector()
         self._run_start = 0.0
         self._tick_start = 0.0
@@ -115,17 +120,17 @@ class RobotBackend(Backend):
                 raise OperatorAbort
             if answer.strip().lower().startswith("s"):
                 return Observation(0.0, None, None, fault="run skipped by the operator")
-        self._run_start = time.monotonic()  # observation times count from here until the run begins
+        self._run_start = self.clock.now()  # observation times count from here until the run begins
         self._last_seen = None
         # Only a frame taken after this moment shows where the robot now stands: one from the
         # end of the last run would start this run at the goal.
         self.camera.wait_newer(self._run_start, timeout_s=self.config.max_frame_age_s)
         deadline = self._run_start + 5.0
         while True:  # wait for a frame that shows both markers
-            obs = self._observe_frame(time.monotonic())
-            if obs.fault is None and obs.red_xy is not None or time.monotonic() > deadline:
+            obs = self._observe_frame(self.clock.now())
+            if obs.fault is None and obs.red_xy is not None or self.clock.now() > deadline:
                 break
-            time.sleep(0.05)
+            self.clock.sleep(0.05)
         if obs.fault is None and obs.red_xy is None:
             obs = Observation(0.0, None, None, fault="markers not visible at the start")
         return obs
@@ -164,7 +169,7 @@ class RobotBackend(Backend):
 
     # During a run ---------------------------------------------------------------------------
     def _on_command(self, command: ControlCommand) -> None:
-        stamp_ms = int(time.monotonic() * 1000.0) & 0xFFFFFFFF
+        stamp_ms = int(self.clock.now() * 1000.0) & 0xFFFFFFFF
         with contextlib.suppress(LinkError):  # a dead link is reported by the next observation
             self.link.send(Message(Type.ERROR_ANGLE, self.link.next_seq(), (float(command.error_rad), stamp_ms)))
 
@@ -172,14 +177,14 @@ class RobotBackend(Backend):
         # The robot runs its own gait: pace the loop in real time, on the camera's clock.
         self.camera.wait_newer(self._tick_start + duration, timeout_s=duration + self.config.max_frame_age_s)
         obs = self._observe_frame(self._tick_start + duration)
-        self._tick_start = max(self._tick_start + duration, time.monotonic() - duration)
+        self._tick_start = max(self._tick_start + duration, self.clock.now() - duration)
         return obs
 
     def _observe_frame(self, now: float) -> Observation:
         status = self.link.status
         if self._running and status is not None and status.values[0] == int(State.WATCHDOG):
             return Observation(now - self._run_start, None, None, fault="the robot's watchdog stopped its servos")
-        if self._running and time.monotonic() - self.link.status_time > self.config.status_timeout_s:
+        if self._running and self.clock.now() - self.link.status_time > self.config.status_timeout_s:
             return Observation(
                 now - self._run_start, None, None, fault="serial link silent: no status from the robot"
             )

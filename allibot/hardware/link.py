@@ -6,7 +6,8 @@ arrives; ``request`` sends a message and waits for its ACK (or NACK), resending 
 timeout; a dropped link is reopened, and only when that keeps failing does a call raise
 ``LinkError``. The port is opened exclusively (an advisory ``flock``, pyserial's
 ``exclusive=True``, released when the process ends): one host per robot, and a second
-allibot on a port in use is refused with one line naming it (``PortInUse``).
+allibot on a port in use is refused with one line naming it (``PortInUse``). Timeouts
+and the status's age are read on ``clock`` (the emulator's simulated time in emulation).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from collections.abc import Callable
 
 import serial
 
+from allibot.clock import WallClock
 from allibot.errors import BackendFault
 from allibot.hardware.protocol import VERSION, Decoder, Message, Type
 
@@ -39,13 +41,15 @@ class SerialLink:
         ack_timeout_s: float = 0.3,
         retries: int = 3,
         reconnect_s: float = 3.0,
+        clock: WallClock | None = None,
     ) -> None:
         self.port, self.baudrate = port, baudrate
+        self.clock = clock or WallClock()
         self.ack_timeout_s, self.retries, self.reconnect_s = ack_timeout_s, retries, reconnect_s
         self._serial: serial.SerialBase | None = None
         self._lock = threading.Lock()
         self._replies: dict[tuple[int, int], Message] = {}
-        self._reply_ready = threading.Condition()
+        self._replies_lock = threading.Lock()
         self._seq = 0
         self._closed = False
         self.status: Message | None = None
@@ -58,7 +62,7 @@ class SerialLink:
 
     # ----------------------------------------------------------------------------------
     def _open(self) -> None:
-        deadline = time.monotonic() + self.reconnect_s
+        deadline = time.monotonic() + self.reconnect_s  # opening a device: wall-clock time
         while True:
             try:
                 self._serial = serial.serial_for_url(
@@ -107,15 +111,13 @@ class SerialLink:
             if message.type is not Type.VERSION:  # its layout may differ: only the answer to HELLO is read
                 return
         if message.type is Type.STATUS:
-            self.status, self.status_time = message, time.monotonic()
+            self.status, self.status_time = message, self.clock.now()
         elif message.type in (Type.ACK, Type.NACK):
-            with self._reply_ready:
+            with self._replies_lock:
                 self._replies[(message.values[0], message.values[1])] = message
-                self._reply_ready.notify_all()
         elif message.type is Type.VERSION:
-            with self._reply_ready:
+            with self._replies_lock:
                 self._replies[(int(Type.HELLO), message.seq)] = message
-                self._reply_ready.notify_all()
         if self.on_message is not None:
             self.on_message(message)
 
@@ -143,11 +145,11 @@ class SerialLink:
         """Send and wait for the reply (ACK / NACK, or VERSION for HELLO), resending every
         ``ack_timeout_s``: a radio link that drops out gets ``reconnect_s`` to come back."""
         key = (int(message.type), message.seq)
-        deadline = time.monotonic() + max(self.reconnect_s, self.retries * self.ack_timeout_s)
-        while time.monotonic() < deadline:
+        deadline = self.clock.now() + max(self.reconnect_s, self.retries * self.ack_timeout_s)
+        while self.clock.now() < deadline:
             self.send(message)
-            with self._reply_ready:
-                if self._reply_ready.wait_for(lambda: key in self._replies, timeout=self.ack_timeout_s):
+            if self.clock.wait_until(lambda: key in self._replies, self.ack_timeout_s):
+                with self._replies_lock:
                     return self._replies.pop(key)
         raise LinkError(f"serial link: no answer to {message.type.name} from {self.port}")
 

@@ -1,8 +1,9 @@
 """OpenCV capture on its own thread: the loop always gets the newest frame, and knows its age.
 
 ``source`` is a device index (``0``), a video file, or a stream URL (the emulator's MJPEG
-stream). ``latest()`` returns the newest frame with the monotonic time it was read; a
-camera that stopped delivering is noticed by that age, not by a hang.
+stream). ``latest()`` returns the newest frame with the time it was read on ``clock``
+(the wall clock, or the emulator's simulated time); a camera that stopped delivering is
+noticed by that age, not by a hang.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import time
 import cv2
 import numpy as np
 
+from allibot.clock import WallClock
 from allibot.errors import BackendFault
 
 
@@ -21,7 +23,8 @@ class CameraError(BackendFault):
 
 
 class Camera:
-    def __init__(self, source: int | str, open_timeout_s: float = 10.0) -> None:
+    def __init__(self, source: int | str, open_timeout_s: float = 10.0, clock: WallClock | None = None) -> None:
+        self.clock = clock or WallClock()
         self.source = int(source) if isinstance(source, str) and source.isdigit() else source
         self._capture = cv2.VideoCapture(self.source)
         if not self._capture.isOpened():
@@ -43,22 +46,20 @@ class Camera:
             if not ok:
                 time.sleep(0.01)
                 continue
-            self._frame, self._stamp = frame, time.monotonic()
+            self._frame, self._stamp = frame, self.clock.now()
             self.frames += 1
             self._ready.set()
 
     def latest(self, max_age_s: float = 0.5) -> tuple[np.ndarray, float]:
         """The newest frame and its timestamp; ``CameraError`` when it is older than ``max_age_s``."""
         frame, stamp = self._frame, self._stamp
-        if frame is None or time.monotonic() - stamp > max_age_s:
-            raise CameraError(f"camera stalled: no new frame for {time.monotonic() - stamp:.1f} s")
+        if frame is None or self.clock.now() - stamp > max_age_s:
+            raise CameraError(f"camera stalled: no new frame for {self.clock.now() - stamp:.1f} s")
         return frame, stamp
 
     def wait_newer(self, than: float, timeout_s: float) -> None:
         """Block until a frame newer than ``than`` arrived (or the timeout passed)."""
-        deadline = time.monotonic() + timeout_s
-        while self._stamp <= than and time.monotonic() < deadline:
-            time.sleep(0.002)
+        self.clock.wait_until(lambda: self._stamp > than, timeout_s, at=than)
 
     def close(self) -> None:
         self._stop.set()

@@ -1,0 +1,100 @@
+"""The host's clock: the wall clock on the real robot, the emulator's simulated time in emulation.
+
+With ``backend.clock=<file>`` (the file ``python -m allibot.emulator`` prints as
+``clock:``) every timestamp and timeout of the serial link, the camera and the robot
+backend is read on the simulated clock, and the host tells the emulator how far it has
+got: the emulator never runs more than a few frames ahead of the host (lock-step). A busy
+machine then makes an emulated run take longer, never turn out differently.
+
+The file holds two little-endian int64 microsecond counts: the simulated time (written
+by the emulator at every control tick) and the time the host has caught up to (written
+by the host whenever it waits). An int64 store is one aligned 8-byte write, so a reader
+sees the old value or the new one; each is read until two reads agree all the same.
+"""
+
+from __future__ import annotations
+
+import mmap
+import struct
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from allibot.errors import ConfigError
+
+SIM_SLOT, HOST_SLOT = 0, 8
+NOT_ATTACHED = -1  # the host slot before a host on this clock waited for anything
+POLL_S = 0.001  # wall seconds between two looks at a condition
+
+
+class WallClock:
+    """``time.monotonic``: the real robot's clock."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def caught_up(self, t: float) -> None:
+        """The host has done all it had to up to ``t`` (only the emulator's clock cares)."""
+
+    def sleep(self, seconds: float) -> None:
+        self.wait_until(lambda: False, seconds)
+
+    def wait_until(self, condition: Callable[[], bool], timeout_s: float, at: float | None = None) -> bool:
+        """Poll ``condition`` until it holds (True) or ``timeout_s`` passed on this clock
+        (False). ``at``: how far the emulator may run meanwhile (default: the wait's end;
+        a camera waiting for a newer frame says which, so the emulator stays close)."""
+        start = self.now()
+        self.caught_up(start + timeout_s if at is None else at)
+        while not condition():
+            if self.now() - start >= timeout_s:
+                return False
+            time.sleep(POLL_S)
+        return True
+
+
+class SharedClock(WallClock):
+    """The emulator's simulated time, read from its clock file."""
+
+    def __init__(self, path: str | Path) -> None:
+        try:
+            with open(path, "r+b") as f:
+                self._map = mmap.mmap(f.fileno(), 16)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(
+                f"backend.clock: cannot map '{path}' ({exc}); allowed: the clock file the emulator printed"
+            ) from None
+        self._caught_up = NOT_ATTACHED
+
+    def now(self) -> float:
+        return read_slot(self._map, SIM_SLOT) / 1e6
+
+    def caught_up(self, t: float) -> None:
+        us = round(t * 1e6)
+        if us > self._caught_up:  # the host's threads each report: keep the furthest
+            self._caught_up = us
+            struct.pack_into("<q", self._map, HOST_SLOT, us)
+
+
+def read_slot(shared: mmap.mmap, slot: int) -> int:
+    while True:
+        first, second = struct.unpack_from("<q", shared, slot)[0], struct.unpack_from("<q", shared, slot)[0]
+        if first == second:
+            return first
+
+
+class ClockFile:
+    """The emulator's end: publishes the simulated time and reads how far the host has got."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        path.write_bytes(struct.pack("<qq", 0, NOT_ATTACHED))
+        with open(path, "r+b") as f:
+            self._map = mmap.mmap(f.fileno(), 16)
+
+    def publish(self, t: float) -> None:
+        struct.pack_into("<q", self._map, SIM_SLOT, round(t * 1e6))
+
+    def host_time(self) -> float | None:
+        """Where the host has caught up to, s; None while no host on this clock has waited."""
+        us = read_slot(self._map, HOST_SLOT)
+        return None if us == NOT_ATTACHED else us / 1e6

@@ -1,0 +1,94 @@
+"""``python -m allibot.emulator [--firmware mirror|avr] [overrides ...]``: see the package's docstring."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import tempfile
+import threading
+import time
+from http.server import ThreadingHTTPServer
+from pathlib import Path
+
+import allibot.emulator
+from allibot.config.preflight import preflight
+from allibot.emulator.camera import CameraServer
+from allibot.emulator.firmware import AvrFirmware, Firmware, MirrorFirmware
+from allibot.emulator.robot import EmulatedRobot
+from allibot.errors import ConfigError, exit_with
+from allibot.hardware.avr_session import AvrSession
+from allibot.hardware.firmware_build import FIRMWARE, ToolMissing, build
+from allibot.robot.geometry import RobotGeometry
+
+TOOL = "allibot.emulator"
+
+
+def avr_firmware(scratch: Path) -> AvrFirmware:
+    """``firmware/allibot`` built now into ``scratch`` and booted in simavr; a missing tool is one line."""
+    try:
+        built = build(FIRMWARE / "allibot", scratch)
+    except ToolMissing as exc:
+        exit_with(TOOL, f"--firmware avr: {exc}")
+    except subprocess.CalledProcessError as exc:
+        exit_with(TOOL, f"--firmware avr: building firmware/allibot failed ({Path(exc.cmd[0]).name})")
+    return AvrFirmware(AvrSession(built.simulator, built.elf, built.sizes.free_ram_start))
+
+
+def main(argv: list[str] | None = None) -> None:
+    doc = allibot.emulator.__doc__ or ""
+    parser = argparse.ArgumentParser(prog=f"python -m {TOOL}", description=doc.splitlines()[0])
+    parser.add_argument("overrides", nargs="*", help="config overrides for the simulated robot (terrain=slip ...)")
+    parser.add_argument(
+        "--firmware",
+        choices=("mirror", "avr"),
+        default="mirror",
+        help="the robot's firmware: its Python mirror, or allibot.elf built and run in simavr",
+    )
+    parser.add_argument("--port", type=int, default=0, help="camera HTTP port on 127.0.0.1 (0: any free one)")
+    parser.add_argument("--noise", type=float, default=3.0, help="camera pixel noise (std, 0-255)")
+    parser.add_argument(
+        "--watchdog", type=float, default=0.5, help="mirror only: s without a frame before the safe pose"
+    )
+    parser.add_argument("--goal", type=float, default=1.0, help="goal distance (m), for the ground truth")
+    parser.add_argument("--radius", type=float, default=0.05, help="acceptance radius (m), for the ground truth")
+    parser.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        help="where to write the camera calibration (default: a temp folder)",
+    )
+    args = parser.parse_args(argv)
+    try:
+        preflight(["mode=evaluate", *args.overrides])  # the same one-line check as python -m allibot
+    except ConfigError as exc:
+        exit_with(TOOL, str(exc))
+    # Not in the user's working tree; removed when the emulator exits.
+    scratch = tempfile.TemporaryDirectory(prefix="allibot-emulator-")
+
+    def make_firmware(geometry: RobotGeometry) -> Firmware:
+        if args.firmware == "avr":
+            return avr_firmware(Path(scratch.name) / "firmware")
+        return MirrorFirmware(args.watchdog, geometry.joint_limits_deg)
+
+    clock_file = Path(scratch.name) / "clock"
+    robot = EmulatedRobot(args.overrides, make_firmware, args.goal, args.radius, clock_file)
+    camera = CameraServer(robot, args.noise)
+    if args.calibration is None:
+        args.calibration = Path(scratch.name) / "calibration.json"
+    camera.calibration.save(args.calibration)
+    http = ThreadingHTTPServer(("127.0.0.1", args.port), camera.handler())
+    for target in (robot.serial_loop, robot.control_loop, camera.render_loop, http.serve_forever):
+        threading.Thread(target=target, daemon=True).start()
+    print(f"serial: {robot.port}", flush=True)
+    print(f"camera: http://127.0.0.1:{http.server_address[1]}/stream.mjpg", flush=True)
+    print(f"calibration: {args.calibration.resolve()}", flush=True)
+    print(f"clock: {clock_file}", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,142 @@
+"""The emulator's overhead camera: a pinhole camera 2.5 m above the course, drawn from the
+simulation and served as an MJPEG stream on 127.0.0.1, with optional pixel noise; and
+the HTTP hooks for tests (``/fault``, ``/truth``)."""
+
+from __future__ import annotations
+
+import json
+import time
+from http.server import BaseHTTPRequestHandler
+from typing import TYPE_CHECKING
+from urllib.parse import parse_qs, urlparse
+
+import cv2
+import numpy as np
+
+from allibot.vision.calibration import FloorCalibration
+
+if TYPE_CHECKING:
+    from allibot.emulator.robot import EmulatedRobot
+
+WIDTH, HEIGHT = 640, 480
+
+
+class PinholeCamera:
+    """Looking straight down from ``height`` above (cx, cy); image x along the course."""
+
+    def __init__(self, center_xy=(0.5, 0.0), height=2.5, focal_px=900.0) -> None:
+        self.center, self.height, self.f = np.asarray(center_xy, float), height, focal_px
+
+    def project(self, xyz: np.ndarray) -> np.ndarray:
+        xyz = np.atleast_2d(xyz)
+        depth = self.height - xyz[:, 2]
+        u = WIDTH / 2 + self.f * (xyz[:, 0] - self.center[0]) / depth
+        v = HEIGHT / 2 - self.f * (xyz[:, 1] - self.center[1]) / depth
+        return np.stack([u, v], axis=1)
+
+    def calibration(self, plane_z: float) -> FloorCalibration:
+        floor = np.array([[0, -0.4], [1.2, -0.4], [1.2, 0.4], [0, 0.4]], float)
+        pixels = self.project(np.column_stack([floor, np.full(4, plane_z)]))
+        return FloorCalibration.from_points(pixels, floor)
+
+
+class CameraServer:
+    """The overhead camera as an MJPEG stream, plus the test hooks /fault and /truth."""
+
+    def __init__(self, robot: EmulatedRobot, noise: float, fps: float = 30.0) -> None:
+        self.robot, self.noise, self.fps = robot, noise, fps
+        self.camera = PinholeCamera()
+        marker_z = robot.geometry.link_height + robot.geometry.links[1].half_size[2]
+        self.calibration = self.camera.calibration(marker_z)
+        self.marker_z = marker_z
+        self._jpeg = b""
+        self._rng = np.random.default_rng(0)
+
+    def render(self) -> np.ndarray:
+        img = np.full((HEIGHT, WIDTH, 3), (120, 128, 135), np.uint8)
+        goal = self.camera.project(np.array([*self.robot.goal, 0.0]))[0]
+        cv2.circle(
+            img, tuple(int(v) for v in goal), int(self.robot.radius * self.camera.f / 2.5), (200, 200, 200), 1
+        )
+        obs = self.robot.obs
+        heading = np.arctan2(*(obs.red_xy - obs.green_xy)[::-1])
+        center = np.array([*(0.5 * (obs.red_xy + obs.green_xy)), self.marker_z])
+        c, s = np.cos(heading), np.sin(heading)
+        corners = np.array([[0.33, 0.055], [0.33, -0.055], [-0.30, -0.055], [-0.30, 0.055]])
+        body = np.column_stack(
+            [
+                center[0] + corners[:, 0] * c - corners[:, 1] * s,
+                center[1] + corners[:, 0] * s + corners[:, 1] * c,
+                np.full(4, self.marker_z),
+            ]
+        )
+        cv2.fillPoly(img, [self.camera.project(body).astype(np.int32)], (60, 60, 60))
+        markers = [(obs.green_xy, (40, 200, 40))]
+        if not self.robot.faults.active("occlude"):
+            markers.append((obs.red_xy, (30, 30, 220)))
+        for xy, color in markers:
+            px = self.camera.project(np.array([*xy, self.marker_z]))[0]
+            cv2.circle(img, (int(round(px[0])), int(round(px[1]))), 7, color, -1, lineType=cv2.LINE_AA)
+        if self.noise:
+            img = np.clip(img + self._rng.normal(0, self.noise, img.shape), 0, 255).astype(np.uint8)
+        return img
+
+    def render_loop(self) -> None:
+        while True:
+            if not self.robot.faults.active("stall"):
+                ok, jpeg = cv2.imencode(".jpg", self.render(), [cv2.IMWRITE_JPEG_QUALITY, 85])
+                if ok:
+                    self._jpeg = jpeg.tobytes()
+            time.sleep(1.0 / self.fps)
+
+    def handler(self):
+        server = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:  # quiet
+                pass
+
+            def do_GET(self) -> None:  # noqa: N802 - http.server's name
+                url = urlparse(self.path)
+                if url.path == "/stream.mjpg":
+                    self.send_response(200)
+                    self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
+                    self.end_headers()
+                    last = b""
+                    try:
+                        while True:
+                            jpeg = server._jpeg
+                            if jpeg and jpeg is not last:
+                                self.wfile.write(
+                                    b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                                    + str(len(jpeg)).encode()
+                                    + b"\r\n\r\n"
+                                    + jpeg
+                                    + b"\r\n"
+                                )
+                                last = jpeg
+                            time.sleep(0.005)
+                    except (BrokenPipeError, ConnectionResetError):
+                        return
+                reply, code = {}, 200
+                if url.path == "/fault":
+                    q = parse_qs(url.query)
+                    server.robot.faults.set(q["kind"][0], float(q.get("seconds", ["2"])[0]))
+                    reply = {"ok": True}
+                elif url.path == "/truth":
+                    with server.robot.lock:
+                        reply = {
+                            "runs": server.robot.truth,
+                            "state": server.robot.firmware.state.name,
+                            "estops": server.robot.estops,
+                        }
+                else:
+                    code = 404
+                body = json.dumps(reply).encode()
+                self.send_response(code)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+        return Handler

@@ -1,0 +1,45 @@
+"""``python -m allibot.emulator`` as a test's robot: started, read, stopped."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import subprocess
+import sys
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+
+from tests.allibot_cli import ROOT
+
+
+@contextlib.contextmanager
+def emulator_process(folder: Path, firmware: str, goal_m: float) -> Iterator[dict[str, str]]:
+    """The emulator with ``--firmware firmware``; yields what it printed (serial, camera,
+    calibration, clock) and its HTTP base (``http``)."""
+    calibration = folder / "calibration.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    log = (folder / "emulator.log").open("w")  # a file, not a pipe: a full pipe would block the emulator
+    command = [sys.executable, "-m", "allibot.emulator", "--firmware", firmware, "--goal", str(goal_m)]
+    proc = subprocess.Popen(
+        [*command, "--calibration", str(calibration)], stdout=subprocess.PIPE, stderr=log, text=True, env=env
+    )
+    info = {}
+    while len(info) < 4:
+        line = proc.stdout.readline()
+        assert line, (folder / "emulator.log").read_text()
+        key, _, value = line.strip().partition(": ")
+        info[key] = value
+    info["http"] = info["camera"].rsplit("/", 1)[0]
+    try:
+        yield info
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        log.close()
+
+
+def truth(emulator: dict[str, str]) -> dict:
+    with urllib.request.urlopen(f"{emulator['http']}/truth", timeout=5) as reply:
+        return json.loads(reply.read())
