@@ -152,6 +152,8 @@ class TaskConfig:
 class TrackingConfig:
     uri: str | None = None  # MLflow tracking URI (conf/config.yaml: the sqlite store outputs/mlflow.db)
     experiment: str = "allibot"
+    live: bool = False  # serve the operator's live page on 127.0.0.1 during an optimization
+    live_port: int = 8765  # its port; 0 takes a free one (the run prints the page's address)
 
 
 def default_calibration_parameters() -> dict[str, list[float]]:

@@ -172,6 +172,8 @@ def _validate_tracking(tracking: DictConfig) -> None:
         scheme in TRACKING_SCHEMES,
         f"tracking.uri: '{uri}' has the scheme '{scheme}'; allowed: {', '.join(TRACKING_SCHEMES)} (or a folder)",
     )
+    port = int(tracking.live_port)
+    _require(0 <= port <= 65535, f"tracking.live_port: {port} is not a port; allowed: 0 (a free one) to 65535")
 
 
 def warnings_for(cfg: DictConfig) -> list[str]:

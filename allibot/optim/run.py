@@ -10,14 +10,16 @@ unexpected error does the same in one line, with the traceback in the run's log.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from allibot.backends.base import Observation
 from allibot.config.compose import load_saved_config
 from allibot.config.validate import validate
+from allibot.episode import EpisodeResult, task_from
 from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
 from allibot.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
@@ -36,6 +38,7 @@ from allibot.results import (
     Trial,
     TrialStatus,
 )
+from allibot.tracking.live import LivePage, LiveState
 from allibot.tracking.mirror import RecordMirror
 from allibot.tracking.mlflow_tracker import MlflowTracker
 from allibot.tracking.plots import convergence_plot, trajectory_plot
@@ -65,6 +68,9 @@ class Optimization:
             notify=progress.log,
             hint=f" (or run: python -m allibot.sync {run_dir})",
         )
+        goal, radius = task_from(cfg.task).goal_xy, float(cfg.task.acceptance_radius_m)
+        self.live = LiveState((float(goal[0]), float(goal[1])), radius)  # what the live page shows
+        self.live_page = LivePage(self.live, int(cfg.tracking.live_port)) if cfg.tracking.live else None
         if self.resumed:
             self.record = RunRecord.load(run_dir)
         else:
@@ -117,6 +123,8 @@ class Optimization:
                 raise SystemExit(EXIT_FAILED) from None
             finally:
                 self.experiment.close()
+                if self.live_page is not None:
+                    self.live_page.close()
 
     def _start_or_resume(self) -> None:
         cfg = self.cfg
@@ -138,6 +146,8 @@ class Optimization:
                 f"({cfg.backend.name}): K_E={self.budget}, K_S={cfg.optimizer.seed_points}, "
                 f"{cfg.optimizer.acquisition}, {self.repeats} repeat(s); run dir {self.run_dir}"
             )
+        if self.live_page is not None:
+            self.progress.log(f"live page: {self.live_page.url} (on this machine only)")
         if self.result.baseline is None:
             self._baseline()
 
@@ -177,8 +187,7 @@ class Optimization:
         self.result.baseline_mlflow_run_id = run_id
         self.record.save()
         self._current = (None, run_id)
-        with self.interrupts.interruptible():
-            point = self.experiment.evaluate_point(params, self.repeats, point=0)
+        point = self._measure("baseline", params, params, self.repeats, point=0)
         summary = point.summary()
         self.ax.attach_baseline(summary)
         baseline = self.record.set_baseline(summary, run_id)
@@ -198,15 +207,16 @@ class Optimization:
         self._current = (trial, run_id)
         self._doing = f"trial {n} [{node}]"
         self.progress.update(f"trial {n}/{self.budget} [{node}] {format_params(tuned)} ...")
-        with self.interrupts.interruptible():
-            point = self.experiment.evaluate_point(
-                params,
-                self.repeats,
-                point=index,
-                on_episode=lambda k, e: self.progress.update(
-                    f"trial {n}/{self.budget} [{node}] run {k + 1}/{self.repeats}: {format_speed(e.speed_cm_s)}"
-                ),
-            )
+        point = self._measure(
+            f"trial {n}/{self.budget} [{node}]",
+            tuned,
+            params,
+            self.repeats,
+            point=index,
+            on_episode=lambda k, e: self.progress.update(
+                f"trial {n}/{self.budget} [{node}] run {k + 1}/{self.repeats}: {format_speed(e.speed_cm_s)}"
+            ),
+        )
         summary = point.summary()
         self.ax.tell(index, summary, node)
         self.record.finish_trial(trial, summary)
@@ -246,8 +256,7 @@ class Optimization:
         self._current = (None, run_id)
         self._doing = "confirming the recommended point"
         self.progress.update(f"confirming {format_params(tuned)} ({source}), {repeats} run(s) ...")
-        with self.interrupts.interruptible():
-            point = self.experiment.evaluate_point(params, repeats, point=CONFIRMATION_POINT)
+        point = self._measure(f"confirmation ({source})", tuned, params, repeats, point=CONFIRMATION_POINT)
         summary = point.summary()
         for name, value in vars(summary).items():
             setattr(result.confirmation, name, value)
@@ -261,6 +270,34 @@ class Optimization:
             + (f" ± {summary.sem_cm_s:.2f}" if summary.sem_cm_s is not None else "")
             + f" ({reached(summary)} reached)"
         )
+
+    def _measure(
+        self,
+        label: str,
+        shown: Mapping[str, float],
+        params: dict[str, float],
+        repeats: int,
+        point: int,
+        on_episode: Callable[[int, EpisodeResult], None] | None = None,
+    ) -> PointResult:
+        """``repeats`` runs of ``params`` (Ctrl-C taken at once, the robot stopped), the live page
+        following every tick; ``shown``: the parameters it names."""
+        self.live.point_started(label, shown, repeats, self.result.best_so_far())
+
+        def episode_done(k: int, episode: EpisodeResult) -> None:
+            if episode.speed_cm_s is None:
+                self.live.fault(f"{label}, run {k + 1}: {episode.reason}")
+            if on_episode is not None:
+                on_episode(k, episode)
+
+        def tick(obs: Observation) -> None:
+            self.live.tick(obs.time, obs.red_xy, obs.green_xy)
+
+        with self.interrupts.interruptible():
+            measured = self.experiment.evaluate_point(
+                params, repeats, point, on_episode=episode_done, on_tick=tick
+            )
+        return measured
 
     def _save_trajectories(self, name: str, point: PointResult) -> None:
         folder = self.run_dir / TRAJECTORY_DIR
