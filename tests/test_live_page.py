@@ -8,7 +8,7 @@ import urllib.request
 
 import pytest
 
-from tests.allibot_cli import start
+from tests.allibot_cli import assert_refused_in_one_line, start
 from tests.servers import chromium
 from tests.test_tracking_ui import visible_text
 
@@ -66,3 +66,7 @@ def test_the_live_page_shows_the_run_and_follows_it(tmp_path, capsys):
         assert len(path.split()) > 1  # the path so far, drawn
     assert updates(second) > updates(first)  # it follows the run as it proceeds
     assert visible_text(second) != visible_text(first)
+
+
+def test_a_live_port_that_is_not_a_port_is_one_line(tmp_path):
+    assert_refused_in_one_line(tmp_path, "tracking.live=true tracking.live_port=70000", "tracking.live_port")

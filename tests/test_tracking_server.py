@@ -99,6 +99,7 @@ def test_the_server_killed_mid_run_for_10_s_loses_nothing_and_the_run_catches_up
         during = finished(read_record(run_dir))
         wait_for_record(run_dir, proc, lambda r: finished(r) > during and time.monotonic() - killed >= OUTAGE_S)
         server.start()  # same port, same database
+        killed_for = time.monotonic() - killed
         _, stderr = proc.communicate(timeout=900)
     finally:
         if proc.poll() is None:
@@ -110,9 +111,13 @@ def test_the_server_killed_mid_run_for_10_s_loses_nothing_and_the_run_catches_up
     assert record["status"] == "completed" and finished(record) == BUDGET
     if "is back after" in stderr:  # nearly always: the budget outlasts the outage and the server's restart
         assert stderr.count("is back after") == 1, stderr
+        caught_up = "in the run"
     else:  # the run ended first, and said how to push the rest
         assert f"not all in MLflow yet: python -m allibot.sync {run_dir}" in stderr
         assert "created" in sync(capsys, str(run_dir))
+        caught_up = "by allibot.sync"
+    with capsys.disabled():
+        print(f"\nMLflow caught up {caught_up} after {killed_for:.0f} s without a server")
     assert_mlflow_holds_the_record(MlflowClient(tracking_uri=server.url), record)
     assert "already held every run" in sync(capsys, str(run_dir))  # the catch-up left nothing to push
 
