@@ -14,7 +14,7 @@ from tests.test_tracking_ui import visible_text
 
 RUN = [
     "optimizer=sobol",
-    "optimizer.max_evaluations=3",
+    "optimizer.max_evaluations=4",  # outlasts the two page loads
     "optimizer.repeats=2",
     "optimizer.confirm_repeats=0",
     "task.goal_distance_m=0.6",
@@ -54,13 +54,13 @@ def test_the_live_page_shows_the_run_and_follows_it(tmp_path, capsys):
         print(f"\nlive page screenshots: {tmp_path / 'live-1.png'}, {tmp_path / 'live-2.png'}")
     for dom in (first, second):
         text = visible_text(dom)
-        point = re.search(r"point (baseline|trial \d/3 \[Sobol\])", text)
+        point = re.search(r"point (baseline|trial \d/4 \[Sobol\])", text)
         assert point, text
         assert re.search(r"run [12] of 2", text) and re.search(r"elapsed \d+\.\d s", text)
         assert "markers seen" in text and re.search(r"heading -?\d+ ?°", text)
         if point.group(1) != "baseline":
             assert re.search(r"parameters A_K=\S+, A_B=\S+, T=\S+", text)
-        if re.match(r"trial [23]", point.group(1)):  # after the first trial: the best-so-far curve
+        if re.match(r"trial [2-4]", point.group(1)):  # after the first trial: the best-so-far curve
             assert re.search(r"best \d+\.\d\d cm/s after \d evaluation", text)
         path = re.search(r'id="path"[^>]*points="([^"]*)"', dom).group(1)
         assert len(path.split()) > 1  # the path so far, drawn
