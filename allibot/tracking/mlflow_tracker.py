@@ -160,8 +160,11 @@ class MlflowTracker:
         )
 
     @guarded()
-    def run_status(self, run_id: str) -> str | None:
-        """``RUNNING``, ``FINISHED`` ... or None when the store has no such run (a record moved elsewhere)."""
+    def run_status(self, run_id: str | None) -> str | None:
+        """``RUNNING``, ``FINISHED`` ... or None when the store has no such run (a record moved elsewhere,
+        or one whose run was never created: the server was down)."""
+        if run_id is None:
+            return None
         try:
             return with_retry(lambda: self.client.get_run(run_id)).info.status
         except MlflowException as exc:
@@ -183,7 +186,9 @@ class MlflowTracker:
         return {m.step for m in with_retry(lambda: self.client.get_metric_history(self.parent_id, key))}
 
     @guarded()
-    def kill_child(self, run_id: str, reason: str) -> None:
+    def kill_child(self, run_id: str | None, reason: str) -> None:
+        if run_id is None:  # started while the server was down: there is no run to close
+            return
         with_retry(lambda: self.client.set_tag(run_id, "status", "abandoned"))
         with_retry(lambda: self.client.set_tag(run_id, "reason", reason))
         with_retry(lambda: self.client.set_terminated(run_id, status="KILLED"))
