@@ -20,7 +20,7 @@ tracks them as an MLflow run tagged ``mode=calibrate`` and with the data's run.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -123,6 +123,69 @@ class Simulator:
         return [predictions[i] for i in range(len(points))]
 
 
+@dataclass
+class Fit:
+    values: dict[str, float]  # the fitted keys
+    predictions: list[float]  # of the fitted points, with them
+    loss: float
+    trials: list[dict]  # every set of values tried, with its loss, in order
+    before: list[float]  # the predictions with the configured values
+
+
+def fit(
+    simulator: Simulator,
+    points: list[Measurement],
+    bounds: Mapping[str, tuple[float, float]],
+    nominal: Mapping[str, float],
+    evaluations: int,
+    seed_points: int,
+    seed: int,
+    on_fit: Callable[[int, dict[str, float], float, float], None] | None = None,
+) -> Fit:
+    """The values of ``bounds``' keys that make ``simulator`` predict ``points`` best (lowest msle).
+
+    The configured (``nominal``) values are the first data point when they are in bounds.
+    ``on_fit(n, values, loss, best loss)`` after each of the ``evaluations`` fits (n = 0: the
+    configured values)."""
+    from ax.api.client import Client
+    from ax.api.configs import RangeParameterConfig
+
+    from allibot.optim.ax_loop import quiet_ax
+
+    quiet_ax()
+    keys = list(bounds)
+    names = {k: f"x{i}" for i, k in enumerate(keys)}  # Ax parameter names may not hold dots
+    client = Client(random_seed=seed)
+    client.configure_experiment(
+        parameters=[RangeParameterConfig(name=names[k], parameter_type="float", bounds=bounds[k]) for k in keys],
+        name="allibot-calibrate",
+    )
+    client.configure_optimization(objective=f"-{OBJECTIVE}")
+    client.configure_generation_strategy(initialization_budget=seed_points, initialization_random_seed=seed)
+    measured = [p.speed_cm_s for p in points]
+    predicted = simulator.predict(nominal, points)
+    best = Fit(dict(nominal), predicted, msle(measured, predicted), [], predicted)
+    if on_fit is not None:
+        on_fit(0, dict(nominal), best.loss, best.loss)
+    if all(bounds[k][0] <= nominal[k] <= bounds[k][1] for k in keys):  # the model itself is a data point
+        index = client.attach_trial(parameters={names[k]: nominal[k] for k in keys})
+        client.complete_trial(trial_index=index, raw_data={OBJECTIVE: (best.loss, 0.0)})
+        best.trials.append({"values": dict(nominal), "msle": best.loss, "source": "configured"})
+    for n in range(1, evaluations + 1):
+        ((index, chosen),) = client.get_next_trials(max_trials=1).items()
+        values = {k: float(chosen[names[k]]) for k in keys}
+        predicted = simulator.predict(values, points)
+        loss = msle(measured, predicted)
+        # Deterministic for its seeds: noise-free
+        client.complete_trial(trial_index=index, raw_data={OBJECTIVE: (loss, 0.0)})
+        best.trials.append({"values": values, "msle": loss, "source": "fit"})
+        if loss < best.loss:
+            best.values, best.predictions, best.loss = values, predicted, loss
+        if on_fit is not None:
+            on_fit(n, values, loss, best.loss)
+    return best
+
+
 def held_out_indices(n: int, hold_out: float, seed: int) -> list[int]:
     """Which of ``n`` points are kept out of the fit: ``hold_out`` of them (≥ 1) or that fraction (< 1)."""
     count = int(hold_out) if hold_out >= 1 else int(round(hold_out * n))
@@ -133,10 +196,6 @@ def held_out_indices(n: int, hold_out: float, seed: int) -> list[int]:
 
 
 def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = None) -> dict:
-    from ax.api.client import Client
-    from ax.api.configs import RangeParameterConfig
-
-    from allibot.optim.ax_loop import quiet_ax
     from allibot.tracking.mlflow_tracker import MlflowTracker
     from allibot.tracking.plots import calibration_plot
     from allibot.tracking.store import resolve_uri
@@ -148,7 +207,7 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
     simulator.check(points)
     tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
     held = held_out_indices(len(points), float(cal.hold_out), int(cfg.seed))
-    fit = [p for i, p in enumerate(points) if i not in held]
+    fit_points = [p for i, p in enumerate(points) if i not in held]
     out = [points[i] for i in held]
     keys = list(cal.fit) if cal.fit else list(cal.parameters)
     bounds = {k: (float(cal.parameters[k][0]), float(cal.parameters[k][1])) for k in keys}
@@ -157,49 +216,27 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
     tags = {"mode": "calibrate", "backend": cfg.backend.name, "robot": cfg.robot.name, "data": str(cal.data)}
     if data_run:
         tags["data_run"] = data_run  # the run whose trials were fitted
-    tracker.start_parent(
-        f"calibrate-{cfg.robot.name}-{cfg.backend.name}",
-        tags,
-        {**{f"calibrate.{k}": list(b) for k, b in bounds.items()}, "points": len(fit), "held_out": len(out)},
-    )
+    params = {f"calibrate.{k}": list(b) for k, b in bounds.items()}
+    params |= {"points": len(fit_points), "held_out": len(out)}
+    tracker.start_parent(f"calibrate-{cfg.robot.name}-{cfg.backend.name}", tags, params)
     progress.log(
-        f"calibrate {', '.join(keys)} on {len(fit)} measured point(s)"
+        f"calibrate {', '.join(keys)} on {len(fit_points)} measured point(s)"
         + (f" ({len(out)} held out)" if out else "")
         + f" from {cal.data}: {cal.evaluations} fits, {cfg.backend.name}, {simulator.repeats} run(s) a point"
     )
-    measured = [p.speed_cm_s for p in fit]
-    before = simulator.predict(nominal, fit)
-    progress.log(f"the model as configured: msle {msle(measured, before):.4f}")
+    measured = [p.speed_cm_s for p in fit_points]
 
-    quiet_ax()
-    names = {k: f"x{i}" for i, k in enumerate(keys)}  # Ax parameter names may not hold dots
-    client = Client(random_seed=int(cfg.seed))
-    client.configure_experiment(
-        parameters=[RangeParameterConfig(name=names[k], parameter_type="float", bounds=bounds[k]) for k in keys],
-        name="allibot-calibrate",
-    )
-    client.configure_optimization(objective=f"-{OBJECTIVE}")
-    client.configure_generation_strategy(
-        initialization_budget=int(cal.seed_points), initialization_random_seed=int(cfg.seed)
-    )
-    trials: list[dict] = []
-    best_values, best_predictions, best_loss = nominal, before, msle(measured, before)
-    if all(bounds[k][0] <= nominal[k] <= bounds[k][1] for k in keys):  # the model itself is a data point
-        index = client.attach_trial(parameters={names[k]: nominal[k] for k in keys})
-        client.complete_trial(trial_index=index, raw_data={OBJECTIVE: (best_loss, 0.0)})
-        trials.append({"values": nominal, "msle": best_loss, "source": "configured"})
-    for n in range(1, int(cal.evaluations) + 1):
-        ((index, chosen),) = client.get_next_trials(max_trials=1).items()
-        values = {k: float(chosen[names[k]]) for k in keys}
-        predicted = simulator.predict(values, fit)
-        loss = msle(measured, predicted)
-        client.complete_trial(trial_index=index, raw_data={OBJECTIVE: (loss, 0.0)})
-        trials.append({"values": values, "msle": loss, "source": "fit"})
-        if loss < best_loss:
-            best_values, best_predictions, best_loss = values, predicted, loss
-        tracker.log_progress(n, best_loss)
-        progress.log(f"fit {n}/{cal.evaluations} {_format(values)}: msle {loss:.4f}; best {best_loss:.4f}")
+    def on_fit(n: int, values: dict[str, float], loss: float, best: float) -> None:
+        if n == 0:
+            progress.log(f"the model as configured: msle {loss:.4f}")
+            return
+        tracker.log_progress(n, best)
+        progress.log(f"fit {n}/{cal.evaluations} {_format(values)}: msle {loss:.4f}; best {best:.4f}")
 
+    result = fit(
+        simulator, fit_points, bounds, nominal, int(cal.evaluations), int(cal.seed_points), int(cfg.seed), on_fit
+    )
+    best_values, best_predictions, trials, before = result.values, result.predictions, result.trials, result.before
     held_before = simulator.predict(nominal, out) if out else []
     held_after = simulator.predict(best_values, out) if out else []
     record = {
@@ -214,8 +251,8 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
         "seed": int(cfg.seed),
         "before": asdict(score(measured, before)),
         "after": asdict(score(measured, best_predictions)),
-        "points": [_point(p, b, a, held_out=False) for p, b, a in zip(fit, before, best_predictions, strict=True)]
-        + [_point(p, b, a, held_out=True) for p, b, a in zip(out, held_before, held_after, strict=True)],
+        "points": [_point(*row, held_out=False) for row in zip(fit_points, before, best_predictions, strict=True)]
+        + [_point(*row, held_out=True) for row in zip(out, held_before, held_after, strict=True)],
         "held_out": {
             "before": asdict(score([p.speed_cm_s for p in out], held_before)),
             "after": asdict(score([p.speed_cm_s for p in out], held_after)),
