@@ -81,7 +81,7 @@ def main() -> None:
     parser.add_argument("--stand-ins", default=",".join(STAND_INS), help="comma list: " + ", ".join(STAND_INS))
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    warnings.filterwarnings("ignore", message=".*balance properties of Sobol.*")  # 8 and 16 are powers of 2; others ok
+    warnings.filterwarnings("ignore", message=".*balance properties of Sobol.*")  # any count works
     unknown = [s for s in args.stand_ins.split(",") if s not in STAND_INS]
     if unknown:
         parser.error(f"unknown stand-in: {', '.join(unknown)}; allowed: {', '.join(STAND_INS)}")
