@@ -116,6 +116,7 @@ def test_the_server_killed_mid_run_for_10_s_loses_nothing_and_the_run_catches_up
         assert f"not all in MLflow yet: python -m allibot.sync {run_dir}" in stderr
         assert "created" in sync(capsys, str(run_dir))
         caught_up = "by allibot.sync"
+        record = read_record(run_dir)  # with the ids of the runs sync created
     with capsys.disabled():
         print(f"\nMLflow caught up {caught_up} after {killed_for:.0f} s without a server")
     assert_mlflow_holds_the_record(MlflowClient(tracking_uri=server.url), record)
