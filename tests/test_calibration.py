@@ -13,7 +13,7 @@ from allibot.config.compose import apply_calibration
 from allibot.errors import ConfigError
 from allibot.experiment import Experiment
 from allibot.sim2real.calibration import Simulator, held_out_indices, msle, score
-from allibot.sim2real.measurements import load_measurements
+from allibot.sim2real.measurements import Measurement, load_measurements
 from tests.allibot_cli import ROOT, allibot, assert_refused_in_one_line
 
 # Points where the feet's grip shows in the speed (docs/calibration.md): fast, long strides.
@@ -145,3 +145,16 @@ def test_the_thesis_tables_load_as_five_measured_points_where_they_ran():
     ]
     assert points[4].params == {"A_B": 29.0, "T": 5.92}  # swimming: no knee
     Simulator(compose_config([])).check(points)
+
+
+def test_predictions_are_the_same_on_one_worker_and_on_two():
+    points = [Measurement(p, 1.0) for p in POINTS] + [
+        Measurement({"A_B": 29.0, "T": 5.9}, 1.0, terrain="water", gait="anguilliform")
+    ]
+    cfg = compose_config(["optimizer.repeats=1"])
+    serial = Simulator(cfg, workers=1).predict({"robot.leg.foot_grip": 0.7}, points)
+    parallel = Simulator(cfg, workers=2)
+    try:
+        assert parallel.predict({"robot.leg.foot_grip": 0.7}, points) == serial
+    finally:
+        parallel.close()

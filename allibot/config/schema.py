@@ -178,6 +178,7 @@ class CalibrateConfig:
     evaluations: int = 24  # simulator fits tried (Ax trials), initial Sobol points included
     seed_points: int = 8  # of them, Sobol
     hold_out: float = 0.0  # points kept out of the fit and scored: a count (>= 1) or a fraction (< 1)
+    workers: int = 0  # processes simulating the measured points; 0: one per core
 
 
 @dataclass

@@ -221,4 +221,5 @@ def _validate_calibrate(cfg: DictConfig) -> None:
         cal.evaluations >= cal.seed_points,
         f"calibrate.evaluations: {cal.evaluations} must be >= calibrate.seed_points ({cal.seed_points})",
     )
+    _require(cal.workers >= 0, f"calibrate.workers: {cal.workers} must be >= 0 (0: one per core)")
     _require(cal.hold_out >= 0, f"calibrate.hold_out: {cal.hold_out} must be >= 0 (a count, or a fraction < 1)")

@@ -20,6 +20,7 @@ tracks them as an MLflow run tagged ``mode=calibrate`` and with the data's run.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -73,9 +74,11 @@ def msle(measured: list[float], predicted: list[float]) -> float:
 class Simulator:
     """The configured simulator, asked to predict measured points for given key values."""
 
-    def __init__(self, cfg: DictConfig) -> None:
+    def __init__(self, cfg: DictConfig, workers: int = 1) -> None:
         self.cfg = cfg
         self.repeats = int(cfg.optimizer.repeats)
+        self.workers = max(1, int(workers))
+        self.pool = None  # the worker processes, started at the first parallel prediction
 
     def check(self, points: list[Measurement]) -> None:
         """Every point names only parameters its gait has (one line naming the first that does not)."""
@@ -106,21 +109,60 @@ class Simulator:
         return cfg
 
     def predict(self, values: Mapping[str, float], points: list[Measurement]) -> list[float]:
-        """Mean simulated speed of each point (0 for a point whose runs failed), in order."""
-        predictions: dict[int, float] = {}
+        """Mean simulated speed of each point (0 for a point whose runs failed), in order.
+
+        The points are shared out over ``workers`` processes, a share per place (terrain,
+        slope, gait) and worker; each point has its own seeds, so the result does not
+        depend on how many workers ran it."""
         by_place: dict[tuple, list[int]] = {}
         for i, point in enumerate(points):
             by_place.setdefault(point.context, []).append(i)
-        for indices in by_place.values():  # one engine per place: its model is built once
-            experiment = Experiment(self.config_for(values, points[indices[0]]))
-            try:
-                for i in indices:
-                    params = experiment.params_with(points[i].params)
-                    mean = experiment.evaluate_point(params, self.repeats, point=0).mean_speed_cm_s
-                    predictions[i] = 0.0 if mean is None else mean
-            finally:
-                experiment.close()
+        shares = []
+        for indices in by_place.values():
+            cfg = self.config_for(values, points[indices[0]])
+            for k in range(min(self.workers, len(indices))):
+                mine = indices[k :: self.workers]
+                shares.append((mine, cfg, [points[i].params for i in mine]))
+        if self.workers == 1 or len(shares) == 1:
+            done = [simulate_share(cfg, params, self.repeats) for _, cfg, params in shares]
+        else:
+            pool = self._pool()
+            done = list(pool.map(simulate_share, *zip(*[(c, p, self.repeats) for _, c, p in shares], strict=True)))
+        predictions = {
+            i: speed
+            for (mine, _, _), speeds in zip(shares, done, strict=True)
+            for i, speed in zip(mine, speeds, strict=True)
+        }
         return [predictions[i] for i in range(len(points))]
+
+    def _pool(self):
+        if self.pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            # spawn: a fresh interpreter, not a fork of one holding torch's and Ax's threads
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+        return self.pool
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+            self.pool = None
+
+
+def simulate_share(cfg: DictConfig, points: list[dict[str, float]], repeats: int) -> list[float]:
+    """Mean speed of each parameter point in one place (one engine built), in order."""
+    from allibot.config.schema import register_resolvers
+
+    register_resolvers()  # in a worker process, for the config's interpolations
+    experiment = Experiment(cfg)
+    try:
+        means = [
+            experiment.evaluate_point(experiment.params_with(p), repeats, point=0).mean_speed_cm_s for p in points
+        ]
+    finally:
+        experiment.close()
+    return [0.0 if mean is None else mean for mean in means]
 
 
 @dataclass
@@ -203,7 +245,7 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
     progress = progress or Progress()
     cal = cfg.calibrate
     points, data_run = load_measurements(str(cal.data))  # bad data stops here, before anything is written
-    simulator = Simulator(cfg)
+    simulator = Simulator(cfg, workers=int(cal.workers) or os.cpu_count() or 1)
     simulator.check(points)
     tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
     held = held_out_indices(len(points), float(cal.hold_out), int(cfg.seed))
@@ -233,12 +275,27 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
         tracker.log_progress(n, best)
         progress.log(f"fit {n}/{cal.evaluations} {_format(values)}: msle {loss:.4f}; best {best:.4f}")
 
-    result = fit(
-        simulator, fit_points, bounds, nominal, int(cal.evaluations), int(cal.seed_points), int(cfg.seed), on_fit
-    )
-    best_values, best_predictions, trials, before = result.values, result.predictions, result.trials, result.before
-    held_before = simulator.predict(nominal, out) if out else []
-    held_after = simulator.predict(best_values, out) if out else []
+    try:
+        result = fit(
+            simulator,
+            fit_points,
+            bounds,
+            nominal,
+            int(cal.evaluations),
+            int(cal.seed_points),
+            int(cfg.seed),
+            on_fit,
+        )
+        best_values, best_predictions, trials, before = (
+            result.values,
+            result.predictions,
+            result.trials,
+            result.before,
+        )
+        held_before = simulator.predict(nominal, out) if out else []
+        held_after = simulator.predict(best_values, out) if out else []
+    finally:
+        simulator.close()  # the worker processes
     record = {
         "parameters": best_values,
         "configured": nominal,
