@@ -19,6 +19,16 @@ def pyplot():
     return plt
 
 
+def saved(plt, fig, ax, path: Path, **legend) -> Path:
+    """Legend, grid, tight layout; written to ``path`` and closed."""
+    ax.legend(**legend)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def convergence_plot(
     trials: list[Trial], best_so_far: list[float | None], baseline: float | None, path: Path
 ) -> Path:
@@ -38,12 +48,7 @@ def convergence_plot(
         ax.axhline(baseline, color="tab:red", ls="--", label="baseline (hand-tuned)")
     ax.set_xlabel("evaluation")
     ax.set_ylabel("speed (cm/s)")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return saved(plt, fig, ax, path, loc="lower right", fontsize=8)
 
 
 def trajectory_plot(
@@ -61,12 +66,7 @@ def trajectory_plot(
     ax.set_xlabel("x (m, towards the goal)")
     ax.set_ylabel("y (m)")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return saved(plt, fig, ax, path, fontsize=7)
 
 
 def calibration_plot(points: list[dict], path: Path) -> Path:
@@ -88,9 +88,4 @@ def calibration_plot(points: list[dict], path: Path) -> Path:
     ax.plot([0, top * 1.05], [0, top * 1.05], color="0.6", ls="--", lw=1, label="predicted = measured")
     ax.set_xlabel("measured speed (cm/s)")
     ax.set_ylabel("simulated speed (cm/s)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return saved(plt, fig, ax, path, fontsize=8)
