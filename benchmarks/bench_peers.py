@@ -2,7 +2,8 @@
 
     pip install -e .[bench]            # the peers: Optuna, scikit-optimize, bayesian-optimization, SMAC3
     python benchmarks/bench_peers.py [--tasks thesis3d,gait5d,hartmann3] [--methods ei_plus,optuna_gp,...]
-        [--acquisitions nei,ucb] [--seeds 10] [--evaluations 15] [--confirm 3] [--reference-points 256]
+        [--acquisitions nei,ucb] [--set optimizer.seed_points=5 ...] [--seeds 10] [--evaluations 15]
+        [--confirm 3] [--reference-points 256]
 
 What it measures: for every task, method and seed, one optimization of K_E evaluations,
 then the TRUE value of the point the method recommends (its own pick: the model's best for
@@ -18,7 +19,8 @@ Tasks: ``thesis3d`` (the default config: trot, rough floor 0 deg, A_K, A_B, T), 
 (``experiment=gait5d``: body_phase and phase_lag too), ``hartmann3``.
 Methods: ``ei_plus`` (this project, ``run_optimize`` end to end, baseline included outside
 K_E; on hartmann3 its generation strategy through the Ax Client, no baseline) and any other
-acquisition of this project given with ``--acquisitions``; ``ax_default`` (Ax's own
+acquisition of this project given with ``--acquisitions`` (``--set`` overrides this project's
+config for all of them, e.g. ``optimizer.seed_points=5``: a variant to race); ``ax_default`` (Ax's own
 generation strategy); ``optuna_tpe``, ``optuna_gp``, ``skopt_gp``, ``bayes_opt``, ``smac``
 (BlackBoxFacade, a GP; told the objective is noisy, it evaluates its incumbent again, so it
 visits fewer distinct points); ``sobol``; ``random``. The model-based peers start from
@@ -67,7 +69,6 @@ from matplotlib.ticker import MaxNLocator
 from scipy.stats import qmc
 
 from allibot.config import compose_config
-from allibot.config.schema import OptimizerConfig
 from allibot.experiment import Experiment
 from allibot.optim.run import run_optimize
 from allibot.optim.strategy import ACQUISITIONS, build_strategy
@@ -220,10 +221,19 @@ def scaled(unit: np.ndarray, bounds: Bounds) -> list[Point]:
     return [dict(zip(bounds, map(float, lo + u * (hi - lo)), strict=True)) for u in unit]
 
 
-def project(objective: Objective, bounds: Bounds, budget: int, seed: int, acquisition: str = "ei_plus") -> Run:
-    """This project's optimizer: ``run_optimize`` as the CLI runs it; on hartmann3 its strategy in an Ax Client."""
+def project(
+    objective: Objective,
+    bounds: Bounds,
+    budget: int,
+    seed: int,
+    acquisition: str = "ei_plus",
+    settings: tuple[str, ...] = (),
+) -> Run:
+    """This project's optimizer: ``run_optimize`` as the CLI runs it; on hartmann3 its strategy in an Ax Client.
+
+    ``settings``: config overrides (``--set``) on top of the task's."""
     if objective.overrides is None:
-        return _project_strategy(objective, bounds, budget, seed, acquisition)
+        return _project_strategy(objective, bounds, budget, seed, acquisition, settings)
     run_dir = Path(tempfile.mkdtemp(dir=SCRATCH))
     cfg = compose_config(
         [
@@ -231,6 +241,7 @@ def project(objective: Objective, bounds: Bounds, budget: int, seed: int, acquis
             f"optimizer.acquisition={acquisition}",
             f"optimizer.max_evaluations={budget}",
             f"tracking.uri=sqlite:///{SCRATCH / 'mlflow.db'}",
+            *settings,
         ]
     )
     result = run_optimize(cfg, run_dir, progress=Quiet())
@@ -240,9 +251,13 @@ def project(objective: Objective, bounds: Bounds, budget: int, seed: int, acquis
     return {n: float(best.params[n]) for n in bounds}, observed
 
 
-def _project_strategy(objective: Objective, bounds: Bounds, budget: int, seed: int, acquisition: str) -> Run:
-    opt = OptimizerConfig()  # the defaults: K_S = 3, exploration ratio 0.5
-    strategy = build_strategy("bo", acquisition, opt.seed_points, len(bounds), seed, opt.exploration_ratio)
+def _project_strategy(
+    objective: Objective, bounds: Bounds, budget: int, seed: int, acquisition: str, settings: tuple[str, ...]
+) -> Run:
+    opt = compose_config(list(settings)).optimizer  # the defaults (K_S = 3, t_σ 0.5) unless --set
+    strategy = build_strategy(
+        "bo", acquisition, int(opt.seed_points), len(bounds), seed, float(opt.exploration_ratio), opt.incumbent
+    )
     return _ax_loop(objective, bounds, budget, seed, strategy, noise_sd=HARTMANN_NOISE)
 
 
@@ -369,12 +384,13 @@ PEERS: dict[str, tuple[str | None, Adapter]] = {  # name -> (the module it needs
 }
 
 
-def available(names: list[str]) -> dict[str, Adapter]:
+def available(names: list[str], settings: tuple[str, ...] = ()) -> dict[str, Adapter]:
     """The adapters whose library imports; one line for each that does not."""
     out = {}
     for name in names:
-        if name not in PEERS:  # one of this project's acquisitions
-            out[name] = partial(project, acquisition=name)
+        if name not in PEERS:  # one of this project's acquisitions, named with its --set overrides
+            label = f"{name}[{','.join(s.removeprefix('optimizer.') for s in settings)}]" if settings else name
+            out[label] = partial(project, acquisition=name, settings=settings)
             continue
         module, adapter = PEERS[name]
         try:
@@ -540,6 +556,13 @@ def main() -> None:
     parser.add_argument(
         "--acquisitions", type=comma_list, default=[], help="more of this project's: " + ", ".join(ACQUISITIONS)
     )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override this project's config (repeatable)",
+    )
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--evaluations", type=int, default=15, help="K_E, every method's budget")
     parser.add_argument("--confirm", type=int, default=3, help="fresh runs of the recommended point")
@@ -559,7 +582,7 @@ def main() -> None:
         parser.error(f"--evaluations must exceed the {INIT_POINTS} initial points")
 
     quiet()
-    adapters = available(methods)
+    adapters = available(methods, tuple(args.set))
     for name in args.tasks:
         run_task(TASKS[name], adapters, args)
 
