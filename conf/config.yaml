@@ -11,7 +11,7 @@ defaults:
   - experiment: null    # a study preset from conf/experiment/ (experiment=slope_study ...)
   - override hydra/job_logging: allibot   # library chatter to <run dir>/allibot.log, not the terminal
 
-mode: optimize        # optimize | evaluate
+mode: optimize        # optimize | evaluate | calibrate
 seed: 0
 slope: 0.0            # degrees, uphill positive; |slope| <= 15
 resume: null          # a run directory to continue (mode=optimize)
@@ -32,6 +32,8 @@ hydra:
 
         mode=optimize            run one Bayesian optimization (default)
         mode=evaluate            run gait.params optimizer.repeats times and report the speeds
+        mode=calibrate           fit the simulator's physics to measured speeds (calibrate.data=<run dir | CSV>)
+        calibration=<file>       apply a calibrated.yaml written by mode=calibrate
         slope=<deg>              ground slope, uphill positive, |slope| <= 15
         seed=<int>               seeds start jitter and the optimizer
         gait.params.<name>=<v>   A_H, A_K, A_B (deg), T (s), phase_lag, body_phase
