@@ -17,7 +17,7 @@ from tests.allibot_cli import ROOT
 @contextlib.contextmanager
 def emulator_process(folder: Path, firmware: str, goal_m: float) -> Iterator[dict[str, str]]:
     """The emulator with ``--firmware firmware``; yields what it printed (serial, camera,
-    calibration, clock) and its HTTP base (``http``)."""
+    calibration, clock), its HTTP base (``http``) and its stderr's file (``log``)."""
     calibration = folder / "calibration.json"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     log = (folder / "emulator.log").open("w")  # a file, not a pipe: a full pipe would block the emulator
@@ -32,6 +32,7 @@ def emulator_process(folder: Path, firmware: str, goal_m: float) -> Iterator[dic
         key, _, value = line.strip().partition(": ")
         info[key] = value
     info["http"] = info["camera"].rsplit("/", 1)[0]
+    info["log"] = str(folder / "emulator.log")
     try:
         yield info
     finally:

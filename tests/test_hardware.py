@@ -7,6 +7,7 @@ emulator's clock (lock-step). One short run on the AVR firmware stays in every r
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -14,12 +15,16 @@ import subprocess
 import sys
 import threading
 import time
+import tty
 import urllib.request
 from pathlib import Path
 
 import pytest
 import serial
 
+from allibot.clock import SharedClock
+from allibot.emulator.robot import CONTROL_DT, LEAD_S
+from allibot.hardware.protocol import Decoder, Message, Nack, Type
 from tests.allibot_cli import ROOT, allibot, read_record, start
 from tests.emulator_process import emulator_process, truth
 
@@ -136,6 +141,9 @@ def test_ctrl_c_sends_estop_first(emulator, tmp_path):
     _, stderr = proc.communicate(timeout=30)
     assert proc.returncode == 130, stderr[-2000:]
     assert truth(emulator)["estops"] > estops
+    deadline = time.monotonic() + 60  # the AVR says its state in its next STATUS
+    while truth(emulator)["state"] not in ("ESTOPPED", "STOPPED") and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert truth(emulator)["state"] in ("ESTOPPED", "STOPPED")
 
 
@@ -187,3 +195,69 @@ def test_a_run_on_the_avr_firmware_reaches_the_goal_at_the_true_speed_and_keeps_
     assert result["episode_statuses"] == ["reached"] and true_run["final_distance_m"] <= 0.05 + 0.005
     assert result["speeds_cm_s"][0] == pytest.approx(true_run["speed_cm_s"], rel=0.05)
     assert true_run["steering"]["kd_body"] == pytest.approx(0.2)  # every gain reached the firmware
+
+
+def test_the_robot_refuses_a_frame_of_the_old_protocol_with_a_nack_and_says_so(emulator):
+    with serial.Serial(emulator["serial"], exclusive=True, timeout=0.1) as port:
+        port.write(Message(Type.SET_GAIT, 77, version=1).encode())  # what a version-1 host sends
+        decoder, nacks, deadline = Decoder(), [], time.monotonic() + 60
+        while not nacks and time.monotonic() < deadline:
+            nacks = [m for m in decoder.feed(port.read(256)) if m.type is Type.NACK]
+    assert nacks and nacks[0].values == (int(Type.SET_GAIT), 77, int(Nack.BAD_VERSION))
+    assert (
+        "allibot.emulator: refused SET_GAIT of protocol 1: the robot speaks 2" in Path(emulator["log"]).read_text()
+    )
+
+
+def test_a_robot_of_the_old_protocol_is_refused_in_one_line(tmp_path):
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    port, stop = os.ttyname(slave), threading.Event()
+
+    def old_robot() -> None:  # version 1: the host's frames are not its own; its STATUS goes out at 10 Hz
+        while not stop.is_set():
+            os.write(master, Message(Type.STATUS, 0, (0, 0.0, 0, *[0] * 12), version=1).encode())
+            with contextlib.suppress(BlockingIOError):
+                os.read(master, 4096)
+            time.sleep(0.1)
+
+    os.set_blocking(master, False)
+    threading.Thread(target=old_robot, daemon=True).start()
+    (tmp_path / "cal.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
+    try:
+        out = allibot(
+            "mode=evaluate",
+            "backend=robot",
+            f"backend.port={port}",
+            f"backend.calibration={tmp_path / 'cal.json'}",
+            "backend.interactive=false",
+            cwd=tmp_path,
+        )
+    finally:
+        stop.set()
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines() == [
+        f"allibot: error: backend.port: the robot on {port} speaks protocol 1, this host 2: flash the firmware"
+        " of this release (README, On the real robot)"
+    ]
+
+
+def test_the_emulator_waits_for_a_host_on_its_clock_that_falls_behind(emulator):
+    clock = SharedClock(emulator["clock"])
+    host_at = clock.now()
+    clock.caught_up(host_at)  # a host that got this far, then stopped to think
+    wait_for_simulated_time(clock, host_at + LEAD_S)
+    held_at = clock.now()
+    time.sleep(1.0)
+    assert clock.now() == held_at <= host_at + LEAD_S + 2 * CONTROL_DT  # simulated time waits for it
+    clock.caught_up(held_at + 0.5)  # the host goes on: so does the robot
+    wait_for_simulated_time(clock, held_at + 0.5 + LEAD_S)
+    time.sleep(1.0)
+    assert clock.now() <= held_at + 0.5 + LEAD_S + 2 * CONTROL_DT
+
+
+def wait_for_simulated_time(clock: SharedClock, t: float) -> None:
+    deadline = time.monotonic() + 60  # wall seconds: a busy machine is slower, not red
+    while clock.now() < t - 1e-9 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert clock.now() >= t - 1e-9

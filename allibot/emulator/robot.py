@@ -76,12 +76,14 @@ class EmulatedRobot:
         self.sim_time = 0.0  # s, the firmware's and the body's clock
         self.clock = ClockFile(clock_file)
         self._host_seen, self._host_seen_at = None, 0.0  # the host's last word on the clock, and when
+        self._host_wrote = False  # bytes from the host since the last tick
         self.faults = Faults(lambda: self.sim_time)
         self.lock = threading.Lock()
         self.truth: list[dict] = []
         self.estops = 0
         self._run: dict | None = None
         self._steering: dict[str, float] = {}
+        self._last_state = State.IDLE
         self.obs = self.backend.reset(0)
         master, slave = os.openpty()
         tty.setraw(slave)
@@ -115,6 +117,7 @@ class EmulatedRobot:
                 for message in self.host_frames.feed(data):
                     self.keep_books(message)
                 self.send(self.firmware.receive(data))
+                self._host_wrote = True
 
     def keep_books(self, m: Message) -> None:
         """A run starts at START and ends at STOP / ESTOP, before the robot acknowledges. A
@@ -168,9 +171,10 @@ class EmulatedRobot:
             self.truth.append(run)
 
     def held(self) -> bool:
-        """Wait for the host: it is on the clock, alive, and ``LEAD_S`` behind."""
+        """Wait for the host: it is on the clock, alive, and ``LEAD_S`` behind. What it just
+        wrote is delivered first (an ESTOP before it exits, say)."""
         host = self.clock.host_time()
-        if host is None or self.faults.any():  # a stalled camera, say: the host can only time out
+        if host is None or self._host_wrote or self.faults.any():  # a stalled camera: the host can only time out
             return False
         if host != self._host_seen:
             self._host_seen, self._host_seen_at = host, time.monotonic()
@@ -186,7 +190,12 @@ class EmulatedRobot:
             next_tick += CONTROL_DT
             with self.lock:
                 self.send(self.firmware.tick(CONTROL_DT))
-                if self.firmware.state is State.WATCHDOG and self._run is not None:
+                self._host_wrote = False
+                # On the trip only: the AVR's state comes with its next STATUS, so it may still
+                # say WATCHDOG just after the host's START of the next run.
+                tripped = self.firmware.state is State.WATCHDOG and self._last_state is not State.WATCHDOG
+                self._last_state = self.firmware.state
+                if tripped and self._run is not None:
                     self.end_run()  # back at the start for the next run
                 self.backend.apply(ControlCommand(self.firmware.targets, 0.0))  # the body needs no error
                 # Under the lock: the serial thread resets the same MuJoCo data on STOP, and

@@ -148,9 +148,15 @@ class SerialLink:
         deadline = self.clock.now() + max(self.reconnect_s, self.retries * self.ack_timeout_s)
         while self.clock.now() < deadline:
             self.send(message)
-            if self.clock.wait_until(lambda: key in self._replies, self.ack_timeout_s):
+            # A robot of another protocol never answers this one: no use waiting for it.
+            answered = self.clock.wait_until(
+                lambda: key in self._replies or self.peer_version is not None, self.ack_timeout_s
+            )
+            if answered:
                 with self._replies_lock:
-                    return self._replies.pop(key)
+                    if key in self._replies:
+                        return self._replies.pop(key)
+                raise LinkError(f"serial link: the robot on {self.port} speaks protocol {self.peer_version}")
         raise LinkError(f"serial link: no answer to {message.type.name} from {self.port}")
 
     def close(self) -> None:
