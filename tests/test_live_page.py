@@ -1,4 +1,5 @@
-"""The operator's live page (tracking.live=true), in real headless Chromium while an optimization runs."""
+"""The operator's live page (tracking.live=true), in real headless Chromium while an optimization runs on
+the emulated robot (a real pty, a real MJPEG stream, the markers found by OpenCV)."""
 
 from __future__ import annotations
 
@@ -9,34 +10,54 @@ import urllib.request
 import pytest
 
 from tests.allibot_cli import assert_refused_in_one_line, start
+from tests.emulator_process import emulator_process
 from tests.servers import chromium
 from tests.test_tracking_ui import visible_text
 
+GOAL = 0.3  # m: runs of a few seconds in the emulator's real time
 RUN = [
     "optimizer=sobol",
-    "optimizer.max_evaluations=4",  # outlasts the two page loads
-    "optimizer.repeats=2",
+    "optimizer.max_evaluations=2",  # three runs of several seconds each: they outlast the two page loads
+    "optimizer.seed_points=2",
+    "optimizer.repeats=1",
     "optimizer.confirm_repeats=0",
-    "task.goal_distance_m=0.6",
+    f"task.goal_distance_m={GOAL}",
+    "task.timeout_s=40",
     "tracking.live=true",
     "tracking.live_port=0",
 ]
 
 
+@pytest.fixture(scope="module")
+def robot(tmp_path_factory):
+    """``backend=robot`` on the emulator running the firmware's Python mirror."""
+    with emulator_process(tmp_path_factory.mktemp("emulator"), "mirror", GOAL) as emu:
+        yield [
+            "backend=robot",
+            f"backend.port={emu['serial']}",
+            f"backend.camera={emu['camera']}",
+            f"backend.calibration={emu['calibration']}",
+            f"backend.clock={emu['clock']}",
+            "backend.interactive=false",
+        ]
+
+
 def live_url(proc) -> str:
     """The page's address, from the run's own line."""
+    seen = []
     for line in proc.stderr:
         if found := re.search(r"live page: (http://\S+)", line):
             return found.group(1)
-    raise AssertionError(f"no live page line: the run ended with {proc.wait()}")
+        seen.append(line)
+    raise AssertionError(f"no live page line: the run ended with {proc.wait()}:\n{''.join(seen)}")
 
 
 def updates(dom: str) -> int:
     return int(re.search(r'data-updates="(\d+)"', dom).group(1))
 
 
-def test_the_live_page_shows_the_run_and_follows_it(tmp_path, capsys):
-    proc = start(tmp_path, *RUN, f"hydra.run.dir={tmp_path / 'run'}")
+def test_the_live_page_shows_the_robot_run_and_follows_it(robot, tmp_path, capsys):
+    proc = start(tmp_path, *robot, *RUN, f"hydra.run.dir={tmp_path / 'run'}")
     try:
         url = live_url(proc)
         assert url.startswith("http://127.0.0.1:")  # the operator's machine only
@@ -54,13 +75,13 @@ def test_the_live_page_shows_the_run_and_follows_it(tmp_path, capsys):
         print(f"\nlive page screenshots: {tmp_path / 'live-1.png'}, {tmp_path / 'live-2.png'}")
     for dom in (first, second):
         text = visible_text(dom)
-        point = re.search(r"point (baseline|trial \d/4 \[Sobol\])", text)
+        point = re.search(r"point (baseline|trial \d/2 \[Sobol\])", text)
         assert point, text
-        assert re.search(r"run [12] of 2", text) and re.search(r"elapsed \d+\.\d s", text)
+        assert re.search(r"run \d of 1", text) and re.search(r"elapsed \d+\.\d s", text)
         assert "markers seen" in text and re.search(r"heading -?\d+ ?°", text)
         if point.group(1) != "baseline":
             assert re.search(r"parameters A_K=\S+, A_B=\S+, T=\S+", text)
-        if re.match(r"trial [2-4]", point.group(1)):  # after the first trial: the best-so-far curve
+        if re.match(r"trial 2", point.group(1)):  # after the first trial: the best-so-far curve
             assert re.search(r"best \d+\.\d\d cm/s after \d evaluation", text)
         path = re.search(r'id="path"[^>]*points="([^"]*)"', dom).group(1)
         assert len(path.split()) > 1  # the path so far, drawn
