@@ -181,6 +181,12 @@ class RobotBackend(Backend):
         return obs
 
     def _observe_frame(self, now: float) -> Observation:
+        # The camera first: while the host waits for a frame that never comes it sends the
+        # robot nothing, so a stalled camera soon trips the watchdog too; the stall is the cause.
+        try:
+            frame, stamp = self.camera.latest(self.config.max_frame_age_s)
+        except CameraError as exc:
+            return Observation(now - self._run_start, None, None, fault=str(exc))
         status = self.link.status
         if self._running and status is not None and status.values[0] == int(State.WATCHDOG):
             return Observation(now - self._run_start, None, None, fault="the robot's watchdog stopped its servos")
@@ -188,10 +194,6 @@ class RobotBackend(Backend):
             return Observation(
                 now - self._run_start, None, None, fault="serial link silent: no status from the robot"
             )
-        try:
-            frame, stamp = self.camera.latest(self.config.max_frame_age_s)
-        except CameraError as exc:
-            return Observation(now - self._run_start, None, None, fault=str(exc))
         red_px, green_px = self.detector.detect(frame)
         t = stamp - self._run_start
         if red_px is not None and green_px is not None:
