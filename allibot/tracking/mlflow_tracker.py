@@ -32,8 +32,8 @@ from allibot.tracking.outage import OutageGuard
 from allibot.tracking.store import (
     check_server,
     ensure_experiment,
-    fail_fast_on_outages,
     open_client,
+    quiet_fast_client,
     runs_page,
     with_retry,
 )
@@ -65,8 +65,7 @@ class MlflowTracker:
     ) -> None:
         adopt_library_loggers()
         check_server(uri)
-        if notify is not None:
-            fail_fast_on_outages()
+        quiet_fast_client()
         self.uri = uri
         try:
             self.client = open_client(uri)

@@ -68,8 +68,9 @@ class OutageGuard:
         self.down_since = time.monotonic()
         self._next_probe = self.down_since + RETRY_INTERVAL_S
         if self.notify:
+            reason = unreachable(self.uri, PROBE_TIMEOUT_S) or describe(exc)  # "Connection refused" says it best
             self.notify(
-                f"tracking: MLflow at {self.uri} stopped answering ({describe(exc)}); the optimization goes on, "
+                f"tracking: MLflow at {self.uri} stopped answering ({reason}); the optimization goes on, "
                 f"result.json keeps every trial and MLflow catches up when the server is back{self.hint}"
             )
 

@@ -88,12 +88,12 @@ def unreachable(uri: str, timeout: float = PROBE_TIMEOUT_S) -> str | None:
         return str(getattr(exc, "reason", exc))
 
 
-def fail_fast_on_outages() -> None:
-    """MLflow's client retries a lost server for minutes per call: during an optimization
-    one quick try is enough, because the record is kept and MLflow catches up later.
-    (Set these variables to override.)"""
-    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "1")
-    os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
+def quiet_fast_client() -> None:
+    """MLflow's client as allibot uses it (set these variables to override): no link printed for
+    every run it closes (each optimization prints its runs page once), and one try per request,
+    where MLflow would retry a lost server for minutes (the record is kept, MLflow catches up later)."""
+    os.environ.setdefault("MLFLOW_SUPPRESS_PRINTING_URL_TO_STDOUT", "true")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "20")
 
 
