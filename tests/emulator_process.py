@@ -44,3 +44,15 @@ def emulator_process(folder: Path, firmware: str, goal_m: float) -> Iterator[dic
 def truth(emulator: dict[str, str]) -> dict:
     with urllib.request.urlopen(f"{emulator['http']}/truth", timeout=5) as reply:
         return json.loads(reply.read())
+
+
+def backend_overrides(emulator: dict[str, str]) -> list[str]:
+    """``backend=robot`` on this emulator, on its clock, with no operator prompts."""
+    return [
+        "backend=robot",
+        f"backend.port={emulator['serial']}",
+        f"backend.camera={emulator['camera']}",
+        f"backend.calibration={emulator['calibration']}",
+        f"backend.clock={emulator['clock']}",
+        "backend.interactive=false",
+    ]

@@ -26,7 +26,7 @@ from allibot.clock import SharedClock
 from allibot.emulator.robot import CONTROL_DT, LEAD_S
 from allibot.hardware.protocol import Decoder, Message, Nack, Type
 from tests.allibot_cli import ROOT, allibot, read_record, start
-from tests.emulator_process import emulator_process, truth
+from tests.emulator_process import backend_overrides, emulator_process, truth
 
 GOAL = 0.4
 
@@ -44,12 +44,7 @@ def emulator(request, tmp_path_factory):
 
 def robot_args(emu, tmp_path, *extra):
     return [
-        "backend=robot",
-        f"backend.port={emu['serial']}",
-        f"backend.camera={emu['camera']}",
-        f"backend.calibration={emu['calibration']}",
-        f"backend.clock={emu['clock']}",
-        "backend.interactive=false",
+        *backend_overrides(emu),
         f"task.goal_distance_m={GOAL}",
         "task.timeout_s=40",
         *extra,
