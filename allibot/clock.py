@@ -30,6 +30,8 @@ POLL_S = 0.001  # wall seconds between two looks at a condition
 class WallClock:
     """``time.monotonic``: the real robot's clock."""
 
+    frozen_after_s = float("inf")  # wall s a clock may stand still before a wait gives up
+
     def now(self) -> float:
         return time.monotonic()
 
@@ -45,17 +47,26 @@ class WallClock:
         a camera waiting for a newer frame says which, so the emulator stays close)."""
         start = self.now()
         self.caught_up(start + timeout_s if at is None else at)
+        seen, moved_at = start, time.monotonic()
         while not condition():
-            if self.now() - start >= timeout_s:
+            now = self.now()
+            if now - start >= timeout_s:
+                return False
+            if now != seen:
+                seen, moved_at = now, time.monotonic()
+            elif time.monotonic() - moved_at > self.frozen_after_s:  # the emulator is gone
                 return False
             time.sleep(POLL_S)
         return True
 
 
 class SharedClock(WallClock):
-    """The emulator's simulated time, read from its clock file."""
+    """The emulator's simulated time, read from its clock file. A clock that stands still
+    for ``frozen_after_s`` wall seconds while the host waits has lost its emulator: the
+    wait times out as on the wall clock, and the run fails with its reason, not hangs."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, frozen_after_s: float = 30.0) -> None:
+        self.frozen_after_s = frozen_after_s
         try:
             with open(path, "r+b") as f:
                 self._map = mmap.mmap(f.fileno(), 16)

@@ -1,0 +1,26 @@
+"""allibot.clock: the emulator's clock file read by the host, the host's progress read by the emulator."""
+
+from __future__ import annotations
+
+import time
+
+from allibot.clock import ClockFile, SharedClock
+
+
+def test_the_host_reads_the_simulated_time_and_the_emulator_reads_how_far_the_host_got(tmp_path):
+    emulator = ClockFile(tmp_path / "clock")
+    host = SharedClock(tmp_path / "clock")
+    assert emulator.host_time() is None  # no host on this clock yet: the emulator keeps the wall clock
+    emulator.publish(12.34)
+    assert host.now() == 12.34
+    host.caught_up(12.5)
+    host.caught_up(12.4)  # another thread, less far: the furthest stands
+    assert emulator.host_time() == 12.5
+
+
+def test_a_wait_on_a_clock_that_stands_still_gives_up_instead_of_hanging(tmp_path):
+    ClockFile(tmp_path / "clock").publish(3.0)  # an emulator that died at 3 s
+    host = SharedClock(tmp_path / "clock", frozen_after_s=0.3)
+    started = time.monotonic()
+    assert host.wait_until(lambda: False, timeout_s=1.0) is False
+    assert time.monotonic() - started >= 0.3
