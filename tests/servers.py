@@ -1,4 +1,5 @@
-"""Real servers for the tracking tests: ``mlflow server`` / ``mlflow ui``, PostgreSQL, headless Chromium.
+"""Real servers for the tracking tests: ``mlflow server`` / ``mlflow ui``, PostgreSQL, headless Chromium,
+and the emulated robot as a backend.
 
 Each is the real program on 127.0.0.1 on a free port, started as a user would start it
 (``.ci/run`` installs Debian's ``chromium`` and ``postgresql``). Timeouts are generous:
@@ -7,8 +8,11 @@ a loaded machine makes these slower, not red.
 
 from __future__ import annotations
 
+import contextlib
+import html
 import os
 import pwd
+import re
 import shutil
 import signal
 import socket
@@ -17,7 +21,10 @@ import sys
 import tempfile
 import time
 import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
+
+from tests.emulator_process import emulator_process
 
 POSTGRES_BIN = Path("/usr/lib/postgresql/15/bin")
 START_TIMEOUT_S = 240.0
@@ -175,6 +182,12 @@ class Postgres:
         self.stop()
 
 
+def visible_text(dom: str) -> str:
+    """A rendered page's text, as a person reads it (scripts, styles and tags dropped)."""
+    body = re.sub(r"<(script|style)\b.*?</\1>", " ", dom, flags=re.S)
+    return re.sub(r"\s+", " ", html.unescape(re.sub(r"<[^>]+>", " ", body)))
+
+
 def chromium(url: str, profile: Path, screenshot: Path, budget_ms: int = 20_000) -> str:
     """The page as Debian's headless Chromium renders it after ``budget_ms`` of virtual time: its DOM,
     with a PNG of it written to ``screenshot`` from the same load."""
@@ -185,3 +198,19 @@ def chromium(url: str, profile: Path, screenshot: Path, budget_ms: int = 20_000)
     page = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert page.returncode == 0 and screenshot.exists(), page.stderr[-2000:]
     return page.stdout
+
+
+@contextlib.contextmanager
+def emulated_robot(folder: Path, goal_m: float) -> Iterator[list[str]]:
+    """``backend=robot`` on the emulator running the firmware's Python mirror: the overrides that use it.
+    Its runs take their time in the emulator's real time, whatever the machine's speed."""
+    with emulator_process(folder, "mirror", goal_m) as emu:
+        yield [
+            "backend=robot",
+            f"backend.port={emu['serial']}",
+            f"backend.camera={emu['camera']}",
+            f"backend.calibration={emu['calibration']}",
+            f"backend.clock={emu['clock']}",
+            "backend.interactive=false",
+            f"task.goal_distance_m={goal_m}",
+        ]

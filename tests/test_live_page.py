@@ -10,9 +10,7 @@ import urllib.request
 import pytest
 
 from tests.allibot_cli import assert_refused_in_one_line, start
-from tests.emulator_process import emulator_process
-from tests.servers import chromium
-from tests.test_tracking_ui import visible_text
+from tests.servers import chromium, emulated_robot, visible_text
 
 GOAL = 0.3  # m: runs of a few seconds in the emulator's real time
 RUN = [
@@ -21,7 +19,6 @@ RUN = [
     "optimizer.seed_points=2",
     "optimizer.repeats=1",
     "optimizer.confirm_repeats=0",
-    f"task.goal_distance_m={GOAL}",
     "task.timeout_s=40",
     "tracking.live=true",
     "tracking.live_port=0",
@@ -30,16 +27,8 @@ RUN = [
 
 @pytest.fixture(scope="module")
 def robot(tmp_path_factory):
-    """``backend=robot`` on the emulator running the firmware's Python mirror."""
-    with emulator_process(tmp_path_factory.mktemp("emulator"), "mirror", GOAL) as emu:
-        yield [
-            "backend=robot",
-            f"backend.port={emu['serial']}",
-            f"backend.camera={emu['camera']}",
-            f"backend.calibration={emu['calibration']}",
-            f"backend.clock={emu['clock']}",
-            "backend.interactive=false",
-        ]
+    with emulated_robot(tmp_path_factory.mktemp("emulator"), GOAL) as overrides:
+        yield overrides
 
 
 def live_url(proc) -> str:

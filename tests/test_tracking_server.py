@@ -1,8 +1,8 @@
 """A lab's tracking server (docs/tracking.md): a real `mlflow server` on a real PostgreSQL.
 
-A parallel joblib sweep loses no run on it; killed mid-run for 10 s and restarted, it
-loses nothing and stops nothing; `allibot.sync` pushes what a store misses, and run
-twice creates nothing twice.
+A parallel joblib sweep loses no run on it. Killed for 10 s in the middle of an
+optimization on the emulated robot and restarted, it loses nothing and stops nothing;
+`allibot.sync` pushes what a store misses, and run twice creates nothing twice.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from mlflow.tracking import MlflowClient
 from allibot.sync import main as sync_main
 from tests.allibot_cli import allibot, read_record, start, wait_for_record
 from tests.mirrored import assert_mlflow_holds_the_record, points
-from tests.servers import MlflowServer, Postgres
+from tests.servers import MlflowServer, Postgres, emulated_robot
 
 TINY = [
     "optimizer.max_evaluations=2",
@@ -29,8 +29,11 @@ TINY = [
     "task.goal_distance_m=0.3",
 ]
 OUTAGE_S = 10.0
-BUDGET = 40  # Sobol trials of about half a second: the run usually outlasts the outage and the restart
-FAST = ["optimizer=sobol", "optimizer.repeats=1", "optimizer.confirm_repeats=1", "task.goal_distance_m=0.3"]
+BUDGET = 5
+# On the emulated robot, whose runs take a few seconds of its real time on any machine: the trials
+# after the kill outlast the outage and, nearly always, the server's restart.
+ROBOT_RUN = ["optimizer=sobol", "optimizer.repeats=1", "optimizer.confirm_repeats=1", "task.timeout_s=40"]
+ROBOT_GOAL_M = 0.3
 
 
 @pytest.fixture(scope="module")
@@ -87,11 +90,19 @@ def sync(capsys, *args: str) -> str:
     return capsys.readouterr().out
 
 
-def test_the_server_killed_mid_run_for_10_s_loses_nothing_and_the_run_catches_up(lab_server, tmp_path, capsys):
+@pytest.fixture
+def robot(tmp_path_factory):
+    with emulated_robot(tmp_path_factory.mktemp("emulator"), ROBOT_GOAL_M) as overrides:
+        yield overrides
+
+
+def test_the_server_killed_mid_run_for_10_s_loses_nothing_and_the_run_catches_up(
+    lab_server, robot, tmp_path, capsys
+):
     _, server = lab_server
     run_dir = tmp_path / "run"
-    args = [f"tracking.uri={server.url}", f"optimizer.max_evaluations={BUDGET}", *FAST, f"hydra.run.dir={run_dir}"]
-    proc = start(tmp_path, *args)
+    args = [f"tracking.uri={server.url}", *robot, f"optimizer.max_evaluations={BUDGET}", *ROBOT_RUN]
+    proc = start(tmp_path, *args, f"hydra.run.dir={run_dir}")
     try:
         wait_for_record(run_dir, proc, lambda r: finished(r) >= 1)
         server.kill()

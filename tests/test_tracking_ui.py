@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import html
 import json
-import re
 import shlex
 import urllib.request
 from pathlib import Path
 
 from tests.allibot_cli import ROOT, allibot, read_record
 from tests.mirrored import points
-from tests.servers import MlflowServer, chromium
+from tests.servers import MlflowServer, chromium, visible_text
 
 README_COMMAND = (
     "mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db --artifacts-destination outputs/mlartifacts"
@@ -24,12 +22,6 @@ TINY = [
     "optimizer.confirm_repeats=1",
     "task.goal_distance_m=0.3",
 ]
-
-
-def visible_text(dom: str) -> str:
-    """The rendered page's text, as a person reads it (scripts, styles and tags dropped)."""
-    body = re.sub(r"<(script|style)\b.*?</\1>", " ", dom, flags=re.S)
-    return re.sub(r"\s+", " ", html.unescape(re.sub(r"<[^>]+>", " ", body)))
 
 
 def rest(server: MlflowServer, path: str, body: dict | None = None) -> dict:
