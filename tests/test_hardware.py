@@ -256,3 +256,19 @@ def wait_for_simulated_time(clock: SharedClock, t: float) -> None:
     while clock.now() < t - 1e-9 and time.monotonic() < deadline:
         time.sleep(0.01)
     assert clock.now() >= t - 1e-9
+
+
+def test_the_avr_firmware_without_its_toolchain_is_one_line(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PATH": str(tmp_path)}  # no avr-gcc on it
+    out = subprocess.run(
+        [sys.executable, "-m", "allibot.emulator", "--firmware", "avr"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines() == [
+        "allibot.emulator: error: --firmware avr: avr-gcc not found: apt-get install gcc-avr avr-libc"
+        " binutils-avr arduino-core-avr simavr libsimavr-dev"
+    ]
