@@ -20,7 +20,7 @@ LAYERS = [
     {"config", "episode"},
     {"experiment", "tracking"},
     {"optim"},
-    {"evaluate", "report", "calibrate", "emulator", "sync"},
+    {"evaluate", "report", "calibrate", "emulator", "sync", "sim2real"},
     {"app"},
     {"__main__"},
 ]
