@@ -1,6 +1,6 @@
 """No module imports from a layer above it: the folder layout is the architecture.
 
-Errors, the record, the log routing and the clock are the bottom; the robot description, physics,
+Errors, the record and the log routing are the bottom, the clock on them; the robot description, physics,
 gaits, the serial link and vision sit on them; the backends on those; then the config
 and the episode; the experiment and tracking; the optimizer; the tools; the app.
 """
@@ -13,7 +13,8 @@ from pathlib import Path
 import allibot
 
 LAYERS = [
-    {"errors", "results", "logs", "progress", "clock"},
+    {"errors", "results", "logs", "progress"},
+    {"clock"},  # the emulated robot's clock file: its errors are ConfigErrors
     {"robot", "physics", "gait", "hardware", "vision"},
     {"control"},
     {"backends"},
