@@ -13,6 +13,14 @@ from mlflow.tracking import MlflowClient
 
 ROOT = Path(__file__).resolve().parents[1]
 CRASH_RUNNER = Path(__file__).with_name("crash_runner.py")
+# The smallest optimization with every part (seed points, confirmation): for tests about what is around it.
+TINY = [
+    "optimizer.max_evaluations=2",
+    "optimizer.seed_points=2",
+    "optimizer.repeats=1",
+    "optimizer.confirm_repeats=1",
+    "task.goal_distance_m=0.3",
+]
 HEADER_KEYS = ("mode", "backend", "terrain", "slope_deg", "gait", "seed")  # docs/results.md: every result.json
 
 

@@ -17,17 +17,10 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from allibot.sync import main as sync_main
-from tests.allibot_cli import allibot, read_record, start, wait_for_record
+from tests.allibot_cli import TINY, allibot, read_record, start, wait_for_record
 from tests.mirrored import assert_mlflow_holds_the_record, points
 from tests.servers import MlflowServer, Postgres, emulated_robot
 
-TINY = [
-    "optimizer.max_evaluations=2",
-    "optimizer.seed_points=2",
-    "optimizer.repeats=1",
-    "optimizer.confirm_repeats=1",
-    "task.goal_distance_m=0.3",
-]
 OUTAGE_S = 10.0
 BUDGET = 5
 # On the emulated robot, whose runs take a few seconds of its real time on any machine: the trials

@@ -7,7 +7,7 @@ import shlex
 import urllib.request
 from pathlib import Path
 
-from tests.allibot_cli import ROOT, allibot, read_record
+from tests.allibot_cli import ROOT, TINY, allibot, read_record
 from tests.mirrored import points
 from tests.servers import MlflowServer, chromium, visible_text
 
@@ -15,13 +15,6 @@ README_COMMAND = (
     "mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db --artifacts-destination outputs/mlartifacts"
 )
 README_LINK = "http://127.0.0.1:5000/#/experiments/1/runs?workflowType=machine_learning&orderByKey=metrics.%60mean_speed_cm_s%60"
-TINY = [
-    "optimizer.max_evaluations=2",
-    "optimizer.seed_points=2",
-    "optimizer.repeats=1",
-    "optimizer.confirm_repeats=1",
-    "task.goal_distance_m=0.3",
-]
 
 
 def rest(server: MlflowServer, path: str, body: dict | None = None) -> dict:
