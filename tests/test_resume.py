@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from allibot.config.schema import ACQUISITIONS
+from allibot.config.schema import ACQUISITIONS, OptimizerConfig
 from tests.allibot_cli import allibot, crash, mlflow_runs, read_record, start, wait_for_record
 
 K_E, K_S, CONFIRM = 5, 2, 2
@@ -162,11 +162,18 @@ def an_unexpected_error_is_one_line_keeps_the_record_and_resumes(tmp_path):
     assert_resumed_to_the_full_budget(tmp_path, run_dir, completed(record), abandoned=1)
 
 
-SCENARIOS = {
-    **{
+def gp_kill_scenarios(acquisitions) -> dict:
+    return {
         f"kill_and_ctrl_c_in_gp_trials[{acq}]": functools.partial(kill_then_ctrl_c_in_gp_trials, acquisition=acq)
-        for acq in ACQUISITIONS
-    },
+        for acq in acquisitions
+    }
+
+
+# The default acquisition in every suite; the others, the same chain, with -m slow.
+DEFAULT_ACQUISITION = OptimizerConfig().acquisition
+SLOW_SCENARIOS = gp_kill_scenarios([a for a in ACQUISITIONS if a != DEFAULT_ACQUISITION])
+SCENARIOS = {
+    **gp_kill_scenarios([DEFAULT_ACQUISITION]),
     "kills_at_baseline_seed_point_unclosed_child_confirmation_and_summary": (
         kills_at_the_baseline_a_seed_point_before_mlflow_closes_and_in_the_summary
     ),
@@ -179,22 +186,38 @@ SCENARIOS = {
 }
 
 
-@pytest.fixture(scope="module")
-def outcomes(tmp_path_factory) -> dict[str, BaseException | None]:
+def run_scenarios(tmp_path_factory, scenarios: dict) -> dict[str, BaseException | None]:
     """Every scenario, each a chain of real processes in its own folder, two at a time.
 
     Two chains keep both cores busy; the crash points are exact, so how fast the
     machine is changes when a chain ends, never how."""
     root = tmp_path_factory.mktemp("resume")
-    folders = {name: root / re.sub(r"\W", "_", name) for name in SCENARIOS}
+    folders = {name: root / re.sub(r"\W", "_", name) for name in scenarios}
     for folder in folders.values():
         folder.mkdir()
     with ThreadPoolExecutor(max_workers=2) as pool:
-        futures = {name: pool.submit(scenario, folders[name]) for name, scenario in SCENARIOS.items()}
+        futures = {name: pool.submit(scenario, folders[name]) for name, scenario in scenarios.items()}
     return {name: future.exception() for name, future in futures.items()}
+
+
+@pytest.fixture(scope="module")
+def outcomes(tmp_path_factory) -> dict[str, BaseException | None]:
+    return run_scenarios(tmp_path_factory, SCENARIOS)
+
+
+@pytest.fixture(scope="module")
+def slow_outcomes(tmp_path_factory) -> dict[str, BaseException | None]:
+    return run_scenarios(tmp_path_factory, SLOW_SCENARIOS)
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 def test_resume_reaches_the_budget_with_nothing_lost_or_repeated(outcomes, scenario):
     if outcomes[scenario] is not None:
         raise outcomes[scenario]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", list(SLOW_SCENARIOS))
+def test_resume_with_every_other_acquisition(slow_outcomes, scenario):
+    if slow_outcomes[scenario] is not None:
+        raise slow_outcomes[scenario]

@@ -118,6 +118,7 @@ def ray_cluster(tmp_path):
         subprocess.run([ray, "stop", "--force"], env=env, capture_output=True, timeout=120)
 
 
+@pytest.mark.slow  # a local Ray instance takes minutes to start and stop on 2 cores; joblib's sweep stays
 def test_a_two_job_sweep_runs_on_a_local_ray_instance(tmp_path, ray_cluster, monkeypatch):
     address, env = ray_cluster
     for key in ("RAY_AUTH_TOKEN_PATH", "RAY_USAGE_STATS_ENABLED"):
