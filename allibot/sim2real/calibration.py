@@ -79,6 +79,7 @@ class Simulator:
         self.repeats = int(cfg.optimizer.repeats)
         self.workers = max(1, int(workers))
         self.pool = None  # the worker processes, started at the first parallel prediction
+        self._composed: dict[tuple[str | None, str | None], dict[str, DictConfig]] = {}
 
     def check(self, points: list[Measurement]) -> None:
         """Every point names only parameters its gait has (one line naming the first that does not)."""
@@ -96,17 +97,22 @@ class Simulator:
     def config_for(self, values: Mapping[str, float], point: Measurement) -> DictConfig:
         """The run's config, moved to where the point ran, with ``values`` set."""
         cfg = self.cfg.copy()
-        groups = {"terrain": point.terrain, "gait": point.gait}
-        if any(groups.values()):
-            composed = compose_config([f"{group}={name}" for group, name in groups.items() if name])
-            for group, name in groups.items():
-                if name:
-                    cfg[group] = composed[group]
+        for group, node in self._groups(point.terrain, point.gait).items():
+            cfg[group] = node
         if point.slope_deg is not None:
             cfg.slope = float(point.slope_deg)
         for key, value in values.items():
             OmegaConf.update(cfg, key, float(value), merge=False)
         return cfg
+
+    def _groups(self, terrain: str | None, gait: str | None) -> dict[str, DictConfig]:
+        """The terrain and gait config nodes a point names, composed once per place (every fit asks again)."""
+        key = (terrain, gait)
+        if key not in self._composed:
+            named = {group: name for group, name in (("terrain", terrain), ("gait", gait)) if name}
+            composed = compose_config([f"{group}={name}" for group, name in named.items()]) if named else None
+            self._composed[key] = {group: composed[group] for group in named}
+        return self._composed[key]
 
     def predict(self, values: Mapping[str, float], points: list[Measurement]) -> list[float]:
         """Mean simulated speed of each point (0 for a point whose runs failed), in order.
