@@ -33,8 +33,7 @@ from omegaconf import OmegaConf
 from scipy.stats import qmc
 
 from allibot.config import compose_config
-from allibot.experiment import Experiment
-from allibot.sim2real.calibration import Simulator, fit, score
+from allibot.sim2real.calibration import Simulator, fit, score, simulate_share
 from allibot.sim2real.measurements import Measurement
 
 STAND_INS = {  # name -> the overrides that make the "robot"
@@ -54,21 +53,23 @@ def sobol_points(n: int, search_space: dict, seed: int) -> list[dict[str, float]
 
 def measure(overrides: list[str], points: list[dict[str, float]], repeats: int) -> list[Measurement]:
     """The stand-in's mean speed at each point (seeds as ``mode=evaluate``'s)."""
-    experiment = Experiment(compose_config([*TASK, *overrides, f"optimizer.repeats={repeats}"]))
-    try:
-        out = []
-        for k, params in enumerate(points):
-            mean = experiment.evaluate_point(experiment.params_with(params), repeats, point=0).mean_speed_cm_s
-            out.append(Measurement(params, 0.0 if mean is None else mean, runs=repeats, source=f"sobol {k}"))
-        return out
-    finally:
-        experiment.close()
+    speeds = simulate_share(compose_config([*TASK, *overrides]), points, repeats)
+    return [
+        Measurement(p, v, runs=repeats, source=f"sobol {k}")
+        for k, (p, v) in enumerate(zip(points, speeds, strict=True))
+    ]
+
+
+def error_pct(scores) -> str:
+    return "-" if scores.median_abs_rel_error is None else f"{100 * scores.median_abs_rel_error:5.1f} %"
+
+
+def rho(scores) -> str:
+    return "-" if scores.spearman is None else f"{scores.spearman:5.2f}"  # None: too few points to rank
 
 
 def fmt(scores) -> str:
-    err = "-" if scores.median_abs_rel_error is None else f"{100 * scores.median_abs_rel_error:5.1f} %"
-    rho = "-" if scores.spearman is None else f"{scores.spearman:5.2f}"
-    return f"median |rel. error| {err}, Spearman {rho}"
+    return f"median |rel. error| {error_pct(scores)}, Spearman {rho(scores)}"
 
 
 def main() -> None:
@@ -129,8 +130,8 @@ def main() -> None:
     print("|---|---|---|---|")
     for name, before, after, _, measured_s, fit_s in rows:
         print(
-            f"| {name} | {100 * before.median_abs_rel_error:.1f} % -> {100 * after.median_abs_rel_error:.1f} % "
-            f"| {before.spearman:.2f} -> {after.spearman:.2f} | {measured_s:.0f} + {fit_s:.0f} s |"
+            f"| {name} | {error_pct(before).strip()} -> {error_pct(after).strip()} "
+            f"| {rho(before).strip()} -> {rho(after).strip()} | {measured_s:.0f} + {fit_s:.0f} s |"
         )
 
 
