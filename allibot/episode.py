@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from allibot.backends.base import Backend, ControlCommand, Observation
-from allibot.control.guidance import PDSteering, error_angle
+from allibot.control.guidance import PDSteering, bearing_error
 from allibot.errors import BackendFault
 from allibot.gait.base import Gait
 
@@ -95,53 +95,64 @@ def _walk(
     goal = task.goal_xy
     start = 0.5 * (obs.red_xy + obs.green_xy)
     distance = float(np.linalg.norm(goal - start))
+    course = (goal - start) / distance  # the unit vector start → goal, the same every tick
     trajectory = [(0.0, *start)]
     max_ticks = math.ceil(task.timeout_s * task.control_hz) + 1  # a backend clock that stalls cannot hang us
     for tick in range(max_ticks + 1):
-        end = _end_condition(obs, goal, start, task, overdue=tick >= max_ticks)
+        # The centroid once per tick: the end conditions, the trajectory and the guidance read it.
+        seen = obs.red_xy is not None and obs.green_xy is not None
+        centroid = 0.5 * (obs.red_xy + obs.green_xy) if seen else None
+        if tick and obs.finite and centroid is not None:  # the start is already the first point
+            trajectory.append((obs.time, float(centroid[0]), float(centroid[1])))
+        end = _end_condition(obs, centroid, goal, start, course, task, overdue=tick >= max_ticks)
         if end is not None:
             status, reason = end
             elapsed = round(obs.time, 6)
-            centroid = np.array(trajectory[-1][1:])
+            last = np.array(trajectory[-1][1:])
             if status == "reached":
                 speed = 100.0 * distance / elapsed
             elif status == "timeout":
-                progress = float(np.dot(centroid - start, (goal - start) / distance))
+                progress = float(np.dot(last - start, course))
                 speed = 100.0 * max(progress, 0.0) / elapsed
             elif status == "failed":
                 speed = None
             else:
                 speed = 0.0
             return EpisodeResult(status, speed, elapsed, reason, np.array(trajectory))
-        error = error_angle(obs.red_xy, obs.green_xy, goal)
+        error = bearing_error(obs.red_xy, obs.green_xy, centroid, goal)
         offsets = steering.update(error, dt)
         targets = gait.targets(tick * dt, params, offsets).as_degrees()
         backend.apply(ControlCommand(joint_targets_deg=targets, error_rad=error))
         obs = backend.advance(dt)
-        if obs.finite and obs.red_xy is not None and obs.green_xy is not None:
-            trajectory.append((obs.time, *(0.5 * (obs.red_xy + obs.green_xy))))
         if on_tick is not None:
             on_tick(obs)
     raise AssertionError("unreachable: the last tick is overdue")
 
 
 def _end_condition(
-    obs: Observation, goal: np.ndarray, start: np.ndarray, task: Task, overdue: bool
+    obs: Observation,
+    centroid: np.ndarray | None,
+    goal: np.ndarray,
+    start: np.ndarray,
+    course: np.ndarray,
+    task: Task,
+    overdue: bool,
 ) -> tuple[str, str] | None:
+    """``centroid``: of ``obs``'s markers, None when one is not seen; ``course``: the unit vector start → goal."""
     if obs.fault:
         return "failed", obs.fault
     if not obs.finite:
         return "failed", f"physics diverged (non-finite state) at t={obs.time:.2f} s"
-    if obs.red_xy is None or obs.green_xy is None:
+    if centroid is None:
         return "failed", f"marker lost at t={obs.time:.2f} s"
     if obs.tilt_deg is not None and obs.tilt_deg > task.flip_tilt_deg:
         return "flipped", f"body tilted {obs.tilt_deg:.0f} deg at t={obs.time:.2f} s"
-    centroid = 0.5 * (obs.red_xy + obs.green_xy)
-    if np.linalg.norm(centroid - goal) <= task.acceptance_radius_m:
+    to_goal = centroid - goal
+    if math.sqrt(to_goal.dot(to_goal)) <= task.acceptance_radius_m:  # np.linalg.norm's own arithmetic
         return "reached", ""
-    course = (goal - start) / np.linalg.norm(goal - start)
-    along = float(np.dot(centroid - start, course))
-    across = float(course[0] * (centroid - start)[1] - course[1] * (centroid - start)[0])
+    moved = centroid - start
+    along = float(moved.dot(course))
+    across = float(course[0]) * float(moved[1]) - float(course[1]) * float(moved[0])
     if abs(across) > task.arena_half_width_m or along < -task.arena_half_width_m:
         return "left_arena", f"centroid at ({centroid[0]:.2f}, {centroid[1]:.2f}) m at t={obs.time:.2f} s"
     if obs.time >= task.timeout_s or overdue:

@@ -93,6 +93,7 @@ class Backend(ABC):
         self.config = config
         self.geometry = geometry
         self.limits_rad = np.radians(geometry.joint_limits_deg)
+        self._lowest_rad = -self.limits_rad
         # A servo moves at most this far between two commands.
         self.max_step_rad = math.radians(geometry.servo["max_speed_deg_s"]) * control_period_s
         self._setpoint = np.zeros(len(JOINT_NAMES))
@@ -108,8 +109,9 @@ class Backend(ABC):
         They are the command's targets clipped to the collision-free limits, then moved
         from the previous ones by at most the servo's speed × the control period.
         """
-        target = np.clip(np.radians(command.joint_targets_deg), -self.limits_rad, self.limits_rad)
-        self._setpoint += np.clip(target - self._setpoint, -self.max_step_rad, self.max_step_rad)
+        # np.minimum(np.maximum(...)) is np.clip's arithmetic without its Python wrapper, every tick.
+        target = np.minimum(np.maximum(np.radians(command.joint_targets_deg), self._lowest_rad), self.limits_rad)
+        self._setpoint += np.minimum(np.maximum(target - self._setpoint, -self.max_step_rad), self.max_step_rad)
         self._on_command(command)
         return np.degrees(self._setpoint)
 

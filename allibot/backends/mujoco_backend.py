@@ -18,11 +18,11 @@ logger = logging.getLogger(__name__)
 # working folder; the episode reports the failed run itself.
 mujoco.set_mju_user_warning(lambda message: logger.info("MuJoCo: %s", message))
 
-DIVERGENCE_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
+DIVERGENCE_WARNINGS = [
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+]
 
 
 class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
@@ -69,6 +69,10 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
         self._tree_root = int(self.model.body_rootid[self._root])
         self._centers = np.array([link.center for link in geometry.links])
         self._t0 = 0.0
+        # Views of MjData's buffers, taken once: each attribute access builds a new array, and
+        # the control loop reads these every tick (mj_resetData keeps the buffers in place).
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self._site_xpos, self._xmat, self._xpos = self.data.site_xpos, self.data.xmat, self.data.xpos
 
     def _reset(self, rng: np.random.Generator) -> Observation:
         mujoco.mj_resetData(self.model, self.data)
@@ -82,7 +86,7 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
         return self._observe()
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
-        self.data.ctrl[self._actuators] = setpoint_rad
+        self._ctrl[self._actuators] = setpoint_rad
         self._step(max(1, round(duration / self.model.opt.timestep)))
         return self._observe()
 
@@ -108,20 +112,17 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
 
     def _diverged(self) -> bool:
         """MuJoCo resets a diverged state by itself (and warns): count that as a blow-up too."""
-        warnings = self.data.warning
-        return any(warnings[w].number > 0 for w in DIVERGENCE_WARNINGS)
+        return bool(self.data.warning.number[DIVERGENCE_WARNINGS].any())
 
     def _observe(self) -> Observation:
-        finite = bool(
-            np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all() and not self._diverged()
-        )
-        up_z = float(self.data.xmat[self._root][8]) if finite else 1.0
+        finite = bool(np.isfinite(self._qpos).all() and np.isfinite(self._qvel).all() and not self._diverged())
+        up_z = float(self._xmat[self._root, 8]) if finite else 1.0
         return Observation(
             time=self.data.time - self._t0,
-            red_xy=self.data.site_xpos[self._red, :2].copy(),
-            green_xy=self.data.site_xpos[self._green, :2].copy(),
+            red_xy=self._site_xpos[self._red, :2].copy(),
+            green_xy=self._site_xpos[self._green, :2].copy(),
             tilt_deg=math.degrees(math.acos(max(-1.0, min(1.0, up_z)))),
-            joints_deg=np.degrees(self.data.qpos[self._joint_qpos]),
-            height_m=float(self.data.xpos[self._root, 2]),
+            joints_deg=np.degrees(self._qpos[self._joint_qpos]),
+            height_m=float(self._xpos[self._root, 2]),
             finite=finite,
         )

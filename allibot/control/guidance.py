@@ -33,9 +33,15 @@ def heading_and_centroid(red_xy: np.ndarray, green_xy: np.ndarray) -> tuple[floa
 
 def error_angle(red_xy: np.ndarray, green_xy: np.ndarray, goal_xy: np.ndarray) -> float:
     """e = wrap(φ − θ̄) in radians (section 6.3's sign; eq. 11's '+' is a misprint)."""
-    heading, centroid = heading_and_centroid(red_xy, green_xy)
-    to_goal = np.asarray(goal_xy, float) - centroid
-    bearing = math.atan2(to_goal[1], to_goal[0])
+    red, green = np.asarray(red_xy, float), np.asarray(green_xy, float)
+    return bearing_error(red, green, 0.5 * (red + green), np.asarray(goal_xy, float))
+
+
+def bearing_error(red_xy: np.ndarray, green_xy: np.ndarray, centroid: np.ndarray, goal_xy: np.ndarray) -> float:
+    """``error_angle`` from float arrays and their centroid already at hand: the control loop's
+    per-tick form, in plain floats (the same arithmetic, a fraction of the time)."""
+    heading = math.atan2(float(red_xy[1]) - float(green_xy[1]), float(red_xy[0]) - float(green_xy[0]))
+    bearing = math.atan2(float(goal_xy[1]) - float(centroid[1]), float(goal_xy[0]) - float(centroid[0]))
     return wrap_angle(bearing - heading)
 
 
