@@ -7,8 +7,10 @@ trial means the same thing everywhere.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from allibot.backends import Backend, backend_from_config
 from allibot.backends.base import Observation
+from allibot.backends.config import RobotBackendConfig
 from allibot.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
 from allibot.results import PointSummary
@@ -93,10 +96,26 @@ def episode_seed(seed: int, point: int, repeat: int, attempt: int = 0) -> int:
     return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
-class Experiment:
-    """The task of one run: a backend driven by a gait under guidance, start to goal."""
+def workers_for(cfg: DictConfig) -> int:
+    """Episodes a point runs at once: ``optimizer.workers``, 0 meaning this job's share of the cores
+    (all of them, or ``cores / jobs`` when a launcher runs jobs beside it); a robot runs one."""
+    if OmegaConf.get_type(cfg.backend) is RobotBackendConfig:
+        return 1
+    from allibot.cores import cores_per_job
 
-    def __init__(self, cfg: DictConfig) -> None:
+    return int(cfg.optimizer.get("workers", 0)) or cores_per_job()
+
+
+class Experiment:
+    """The task of one run: a backend driven by a gait under guidance, start to goal.
+
+    With ``workers`` > 1 the repeats of a point run at once, each worker on its own engine
+    (threads: MuJoCo releases the GIL inside ``mj_step``; a PyBullet client per worker). A
+    run's seed depends only on (seed, point, repeat, attempt) and ``reset`` rebuilds the
+    engine's state, so the results and their order are those of one worker.
+    """
+
+    def __init__(self, cfg: DictConfig, workers: int | None = None) -> None:
         self.cfg = cfg
         self.geometry = build_geometry(cfg.robot)
         self.gait: Gait = instantiate(cfg.gait.pattern)
@@ -105,6 +124,9 @@ class Experiment:
             k: float(v) for k, v in OmegaConf.to_container(cfg.gait.params, resolve=True).items()
         }
         self.backend: Backend = backend_from_config(cfg, self.geometry)
+        self.workers = workers if workers is not None else workers_for(cfg)
+        self._backends: list[Backend] = [self.backend]  # one per worker, built when first needed
+        self._pool: ThreadPoolExecutor | None = None
 
     def params_with(self, tuned: Mapping[str, float]) -> dict[str, float]:
         """The baseline parameters with the tuned names replaced."""
@@ -121,28 +143,96 @@ class Experiment:
         """``repeats`` runs of ``params``; a run that fails (physics blow-up, lost link or marker)
         is run again with a fresh seed, up to ``optimizer.max_retries`` times, so the point is
         judged on ``repeats`` valid runs or marked failed. Timeouts and flips are results, not
-        failures: they are kept as they are."""
-        episodes, retried = [], []
+        failures: they are kept as they are.
+
+        With several workers, ``on_episode`` is called in this thread as each repeat's runs
+        finish, and ``on_tick`` follows the first worker's runs only (one robot on the live page)."""
         started = time.monotonic()
-        for k in range(repeats):
-            for attempt in range(int(self.cfg.optimizer.max_retries) + 1):
-                steering = steering_for(self.cfg.guidance, self.cfg.robot, params)
-                result = run_episode(
-                    self.backend,
-                    self.gait,
-                    params,
-                    steering,
-                    self.task,
-                    seed=episode_seed(int(self.cfg.seed), point, k, attempt),
-                    on_tick=on_tick,  # what the backend sees, each control tick (the live page)
-                )
-                if on_episode is not None:
-                    on_episode(k, result)
-                if result.speed_cm_s is not None or attempt == self.cfg.optimizer.max_retries:
-                    break
-                retried.append(result)
-            episodes.append(result)
-        return PointResult(dict(params), tuple(episodes), tuple(retried), time.monotonic() - started)
+        workers = min(self.workers, repeats)
+        if workers <= 1:
+            runs = [self._repeat(self.backend, params, point, k, on_episode, on_tick) for k in range(repeats)]
+        else:
+            runs = self._in_parallel(workers, params, point, repeats, on_episode, on_tick)
+        episodes = tuple(attempts[-1] for attempts in runs)
+        retried = tuple(result for attempts in runs for result in attempts[:-1])
+        return PointResult(dict(params), episodes, retried, time.monotonic() - started)
+
+    def _repeat(
+        self,
+        backend: Backend,
+        params: Mapping[str, float],
+        point: int,
+        k: int,
+        on_episode: Callable[[int, EpisodeResult], None] | None,
+        on_tick: Callable[[Observation], None] | None,
+    ) -> list[EpisodeResult]:
+        """Repeat ``k``: its first run, then its retries while it fails; every attempt, in order."""
+        attempts = []
+        for attempt in range(int(self.cfg.optimizer.max_retries) + 1):
+            steering = steering_for(self.cfg.guidance, self.cfg.robot, params)
+            result = run_episode(
+                backend,
+                self.gait,
+                params,
+                steering,
+                self.task,
+                seed=episode_seed(int(self.cfg.seed), point, k, attempt),
+                on_tick=on_tick,  # what the backend sees, each control tick (the live page)
+            )
+            attempts.append(result)
+            if on_episode is not None:
+                on_episode(k, result)
+            if result.speed_cm_s is not None:
+                break
+        return attempts
+
+    def _in_parallel(
+        self,
+        workers: int,
+        params: Mapping[str, float],
+        point: int,
+        repeats: int,
+        on_episode: Callable[[int, EpisodeResult], None] | None,
+        on_tick: Callable[[Observation], None] | None,
+    ) -> list[list[EpisodeResult]]:
+        """Worker ``i`` runs repeats ``i, i + workers, ...`` on engine ``i``. Ctrl-C stops every
+        worker at its next tick (each engine's run ends through ``run_episode``'s own stop)."""
+        while len(self._backends) < workers:
+            self._backends.append(backend_from_config(self.cfg, self.geometry))
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="episodes")
+        stop = threading.Event()
+
+        def share(i: int) -> dict[int, list[EpisodeResult]]:
+            def tick(obs: Observation) -> None:
+                if stop.is_set():
+                    raise KeyboardInterrupt  # into run_episode, which stops this engine's run
+                if on_tick is not None and i == 0:
+                    on_tick(obs)
+
+            return {
+                k: self._repeat(self._backends[i], params, point, k, None, tick)
+                for k in range(i, repeats, workers)
+            }
+
+        futures = [self._pool.submit(share, i) for i in range(workers)]
+        runs: dict[int, list[EpisodeResult]] = {}
+        try:
+            for future in futures:
+                for k, attempts in future.result().items():
+                    runs[k] = attempts
+                    for result in attempts:
+                        if on_episode is not None:
+                            on_episode(k, result)
+        except BaseException:
+            stop.set()
+            for future in futures:
+                future.exception()  # wait: no engine is left running after we return
+            raise
+        return [runs[k] for k in range(repeats)]
 
     def close(self) -> None:
-        self.backend.close()
+        if self._pool is not None:
+            self._pool.shutdown()
+        for backend in self._backends:
+            backend.close()

@@ -244,3 +244,21 @@ def test_feet_with_less_grip_trot_slower(engine):
         speeds[grip] = experiment.evaluate_point(params, 1, point=0).mean_speed_cm_s
         experiment.close()
     assert speeds[0.5] < 0.97 * speeds[1.0], speeds
+
+
+@pytest.mark.parametrize("engine", SIM_BACKENDS)
+def test_a_point_on_two_workers_gives_the_runs_of_one_worker_in_order(engine):
+    """``optimizer.workers``: the repeats on engines of their own, retries included, the same
+    speeds and paths bit for bit and in the same order as one engine running them in turn."""
+    from allibot.config import compose_config
+    from allibot.experiment import Experiment
+
+    runs = {}
+    for workers in (1, 2):
+        cfg = compose_config([f"backend={engine}", f"optimizer.workers={workers}", "task.goal_distance_m=0.3"])
+        experiment = Experiment(cfg)
+        params = experiment.params_with({"A_B": 30.0, "T": 3.0})
+        point = experiment.evaluate_point(params, 3, point=1)
+        experiment.close()
+        runs[workers] = [(e.status, e.speed_cm_s, e.travel_time_s, e.trajectory.tobytes()) for e in point.episodes]
+    assert runs[2] == runs[1]

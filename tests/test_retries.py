@@ -14,10 +14,11 @@ from allibot.results import TrialStatus
 from tests.faults import blow_up_first_runs
 
 SHORT = ("task.goal_distance_m=0.3", "task.timeout_s=30")
+ONE_ENGINE = "optimizer.workers=1"  # the faults are injected into the one engine a test patches
 
 
 def test_a_failed_run_is_run_again_so_the_point_has_all_its_runs(compose):
-    experiment = Experiment(compose(*SHORT, "optimizer.max_retries=2"))
+    experiment = Experiment(compose(*SHORT, "optimizer.max_retries=2", ONE_ENGINE))
     blow_up_first_runs(experiment.backend, runs=1)
     point = experiment.evaluate_point(experiment.baseline_params, 2, point=0)
     experiment.close()
@@ -28,7 +29,7 @@ def test_a_failed_run_is_run_again_so_the_point_has_all_its_runs(compose):
 
 
 def test_a_run_that_keeps_failing_fails_the_point_after_its_retries(compose):
-    experiment = Experiment(compose(*SHORT, "optimizer.max_retries=2"))
+    experiment = Experiment(compose(*SHORT, "optimizer.max_retries=2", ONE_ENGINE))
     blow_up_first_runs(experiment.backend, runs=99)
     point = experiment.evaluate_point(experiment.baseline_params, 2, point=0)
     experiment.close()
@@ -78,3 +79,34 @@ def test_a_failed_seed_point_is_replaced_so_the_gp_starts_from_k_s_points(compos
     assert statuses[3][0] == "GP" and len(result.trials) == 4
     failed = result.trials[1]
     assert failed.mean_speed_cm_s is None and len(failed.retried_reasons) == 1 and "failed" in failed.reason
+
+
+def test_retries_on_two_workers_are_those_of_one_worker_in_order(compose, monkeypatch):
+    """Repeat 1's first run blows up, on whichever engine runs it: the same runs and retries come back."""
+    from allibot.backends.mujoco_backend import MujocoBackend
+
+    reset, advance = MujocoBackend.reset, MujocoBackend.advance
+    doomed = episode_seed(0, 0, 1)
+
+    def remember_seed(self, seed):
+        self.seed = seed
+        return reset(self, seed)
+
+    def blow_up_doomed_run(self, duration):
+        if self.seed == doomed:
+            self.data.qvel[0] = float("nan")
+        return advance(self, duration)
+
+    monkeypatch.setattr(MujocoBackend, "reset", remember_seed)
+    monkeypatch.setattr(MujocoBackend, "advance", blow_up_doomed_run)
+    points = {}
+    for workers in (1, 2):
+        experiment = Experiment(compose(*SHORT, f"optimizer.workers={workers}"))
+        point = experiment.evaluate_point(experiment.baseline_params, 3, point=0)
+        experiment.close()
+        points[workers] = [
+            [(e.status, e.speed_cm_s, e.trajectory.tobytes()) for e in runs]
+            for runs in (point.episodes, point.retried)
+        ]
+    assert [status for status, _, _ in points[1][1]] == ["failed"]
+    assert points[2] == points[1]

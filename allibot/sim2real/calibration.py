@@ -161,7 +161,7 @@ def simulate_share(cfg: DictConfig, points: list[dict[str, float]], repeats: int
     from allibot.config.schema import register_resolvers
 
     register_resolvers()  # in a worker process, for the config's interpolations
-    experiment = Experiment(cfg)
+    experiment = Experiment(cfg, workers=1)  # the calibration's own workers share the cores out
     try:
         means = [
             experiment.evaluate_point(experiment.params_with(p), repeats, point=0).mean_speed_cm_s for p in points

@@ -1,0 +1,48 @@
+"""How many cores a run may use: the machine's, shared out among the jobs a launcher runs beside it.
+
+A run uses its cores twice: ``optimizer.workers`` episodes at once, and torch's threads in
+the GP fits. Two joblib jobs on two cores that each take both oversubscribe them (four busy
+threads fighting over two cores); each job takes ``cores / jobs`` instead. Ray and Slurm
+give a job its own CPUs, which its CPU affinity already says.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def machine_cores() -> int:
+    """The cores this process may run on (a cgroup or Slurm allocation narrows them)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def parallel_jobs() -> int:
+    """Jobs running at once on this machine: a joblib sweep's ``n_jobs`` (negative counts back from
+    every core, as joblib does), 1 for a single run or another launcher."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized():
+        return 1
+    hydra_cfg = HydraConfig.get()
+    launcher = hydra_cfg.launcher
+    if hydra_cfg.mode != RunMode.MULTIRUN or "JoblibLauncher" not in str(launcher.get("_target_", "")):
+        return 1
+    cores, n_jobs = machine_cores(), int(launcher.get("n_jobs") or -1)
+    return max(1, min(cores, n_jobs if n_jobs > 0 else cores + 1 + n_jobs))
+
+
+def cores_per_job() -> int:
+    return max(1, machine_cores() // parallel_jobs())
+
+
+def limit_threads(cores: int) -> None:
+    """Torch's and BLAS's threads for this job: set now if torch is loaded (a reused launcher
+    worker), and in the environment for a torch imported later."""
+    for name in THREAD_VARIABLES:
+        os.environ[name] = str(cores)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(cores)
