@@ -62,9 +62,13 @@ class TrotGait(Gait):
         h = a_h * hip_stroke(u)
         # Hips 3, 4 mirror hips 1, 2; with the right hips' opposite sense this makes (1, 4)
         # and (2, 3) stroke together.
-        hip = np.array([h, h, -h, -h]) + offsets.leg
+        front, rear = h + offsets.leg, -h + offsets.leg
+        hip = np.array([front, front, rear, rear])
+        # SIDE_SIGN * A_K * [lift, 1 − lift, 1 − lift, lift], element by element in floats (the
+        # same values, a fraction of the time of four small arrays each tick).
         lift = knee_lift(u)
-        knee = SIDE_SIGN * a_k * np.array([lift, 1.0 - lift, 1.0 - lift, lift])
+        down, up = a_k * lift, a_k * (1.0 - lift)
+        knee = np.array([SIDE_SIGN[0] * down, SIDE_SIGN[1] * up, SIDE_SIGN[2] * up, SIDE_SIGN[3] * down])
         body = body_wave(t, a_b, period, params["phase_lag"], params["body_phase"]) + offsets.body
         return JointTargets(body=body, hip=hip, knee=knee)
 
