@@ -6,7 +6,10 @@ bad value costs one line and nothing else.
 
 from __future__ import annotations
 
+import atexit
+import os
 import sys
+import threading
 from pathlib import Path
 from typing import NoReturn
 
@@ -87,7 +90,26 @@ def main() -> None:
     except ConfigError as exc:
         fail(str(exc))
     sys.argv += resume_in_place(sys.argv[1:])
-    run()
+    try:
+        run()
+    except SystemExit as exc:
+        exit_now(exc.code)
+    exit_now(0)
+
+
+def exit_now(code: int | str | None) -> NoReturn:
+    """Exit without tearing the interpreter down module by module, which takes about 2 s once torch,
+    Ax and MLflow are loaded. The exit handlers (logging, MLflow, a launcher's workers) still run and
+    the streams are flushed; while another thread still runs, the ordinary exit waits for it."""
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
+        sys.exit(code)
+    if isinstance(code, str):  # sys.exit("message"): the message, then code 1
+        print(code, file=sys.stderr)
+        code = 1
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code or 0)
 
 
 def resume_in_place(args: list[str]) -> list[str]:
