@@ -1,17 +1,15 @@
 """How many cores a run may use: the machine's, shared out among the jobs a launcher runs beside it.
 
 A run uses its cores twice: ``optimizer.workers`` episodes at once, and torch's threads in
-the GP fits. Two joblib jobs on two cores that each take both oversubscribe them (four busy
-threads fighting over two cores); each job takes ``cores / jobs`` instead. Ray and Slurm
-give a job its own CPUs, which its CPU affinity already says.
+the GP fits. Two joblib jobs on two cores that each took both would oversubscribe them;
+each job takes ``cores / jobs`` episode workers instead. Torch needs nothing from us there:
+joblib's loky workers start with ``OMP_NUM_THREADS`` (and MKL's, OpenBLAS's) at
+``cores // n_jobs`` already. Ray and Slurm give a job its own CPUs, which its CPU affinity says.
 """
 
 from __future__ import annotations
 
 import os
-import sys
-
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 def machine_cores() -> int:
@@ -36,13 +34,5 @@ def parallel_jobs() -> int:
 
 
 def cores_per_job() -> int:
+    """This job's share of the machine's cores (at least one)."""
     return max(1, machine_cores() // parallel_jobs())
-
-
-def limit_threads(cores: int) -> None:
-    """Torch's and BLAS's threads for this job: set now if torch is loaded (a reused launcher
-    worker), and in the environment for a torch imported later."""
-    for name in THREAD_VARIABLES:
-        os.environ[name] = str(cores)
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(cores)
