@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from allibot.backends import Backend, backend_from_config
 from allibot.backends.base import Observation
-from allibot.backends.config import RobotBackendConfig
+from allibot.backends.config import MujocoBackendConfig, RobotBackendConfig
 from allibot.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
 from allibot.results import PointSummary
@@ -98,12 +98,19 @@ def episode_seed(seed: int, point: int, repeat: int, attempt: int = 0) -> int:
 
 def workers_for(cfg: DictConfig) -> int:
     """Episodes a point runs at once: ``optimizer.workers``, 0 meaning this job's share of the cores
-    (all of them, or ``cores / jobs`` when a launcher runs jobs beside it); a robot runs one."""
-    if OmegaConf.get_type(cfg.backend) is RobotBackendConfig:
+    (all of them, or ``cores / jobs`` when a launcher runs jobs beside it) on MuJoCo, which steps
+    without the GIL, and 1 on PyBullet, which holds it (threads would only take turns); a robot runs one."""
+    backend = OmegaConf.get_type(cfg.backend)
+    if backend is RobotBackendConfig:
+        return 1
+    workers = int(cfg.optimizer.get("workers", 0))
+    if workers:
+        return workers
+    if backend is not MujocoBackendConfig:
         return 1
     from allibot.cores import cores_per_job
 
-    return int(cfg.optimizer.get("workers", 0)) or cores_per_job()
+    return cores_per_job()
 
 
 class Experiment:
