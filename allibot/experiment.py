@@ -7,6 +7,7 @@ trial means the same thing everywhere.
 from __future__ import annotations
 
 import math
+import queue
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -152,8 +153,8 @@ class Experiment:
         judged on ``repeats`` valid runs or marked failed. Timeouts and flips are results, not
         failures: they are kept as they are.
 
-        With several workers, ``on_episode`` is called in this thread as each repeat's runs
-        finish, and ``on_tick`` follows the first worker's runs only (one robot on the live page)."""
+        With several workers, ``on_episode`` is called in this thread, in order, as each repeat's
+        runs finish, and ``on_tick`` follows one engine's runs only (one robot on the live page)."""
         started = time.monotonic()
         workers = min(self.workers, repeats)
         if workers <= 1:
@@ -202,41 +203,46 @@ class Experiment:
         on_episode: Callable[[int, EpisodeResult], None] | None,
         on_tick: Callable[[Observation], None] | None,
     ) -> list[list[EpisodeResult]]:
-        """Worker ``i`` runs repeats ``i, i + workers, ...`` on engine ``i``. Ctrl-C stops every
-        worker at its next tick (each engine's run ends through ``run_episode``'s own stop)."""
+        """The repeats in order on ``workers`` threads, each taking a free engine; ``on_episode``
+        hears of them in order, as they finish. Ctrl-C stops every worker at its next tick (each
+        engine's run ends through ``run_episode``'s own stop) before it is raised here."""
         while len(self._backends) < workers:
             self._backends.append(backend_from_config(self.cfg, self.geometry))
         if self._pool is None:
             self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="episodes")
+        free: queue.SimpleQueue[Backend] = queue.SimpleQueue()
+        for backend in self._backends[:workers]:
+            free.put(backend)
         stop = threading.Event()
 
-        def share(i: int) -> dict[int, list[EpisodeResult]]:
+        def repeat(k: int) -> list[EpisodeResult]:
+            backend = free.get()  # as many engines as threads: one is always free
+
             def tick(obs: Observation) -> None:
                 if stop.is_set():
                     raise KeyboardInterrupt  # into run_episode, which stops this engine's run
-                if on_tick is not None and i == 0:
+                if on_tick is not None and backend is self.backend:  # one robot on the live page
                     on_tick(obs)
 
-            return {
-                k: self._repeat(self._backends[i], params, point, k, None, tick)
-                for k in range(i, repeats, workers)
-            }
+            try:
+                return self._repeat(backend, params, point, k, None, tick)
+            finally:
+                free.put(backend)
 
-        futures = [self._pool.submit(share, i) for i in range(workers)]
-        runs: dict[int, list[EpisodeResult]] = {}
+        futures = [self._pool.submit(repeat, k) for k in range(repeats)]
+        runs = []
         try:
-            for future in futures:
-                for k, attempts in future.result().items():
-                    runs[k] = attempts
-                    for result in attempts:
-                        if on_episode is not None:
-                            on_episode(k, result)
+            for k, future in enumerate(futures):
+                runs.append(future.result())
+                for result in runs[-1]:
+                    if on_episode is not None:
+                        on_episode(k, result)
         except BaseException:
             stop.set()
             for future in futures:
-                future.exception()  # wait: no engine is left running after we return
+                future.cancel() or future.exception()  # wait: no engine is left running after we return
             raise
-        return [runs[k] for k in range(repeats)]
+        return runs
 
     def close(self) -> None:
         if self._pool is not None:
