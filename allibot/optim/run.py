@@ -293,9 +293,11 @@ class Optimization:
         def tick(obs: Observation) -> None:
             self.live.tick(obs.time, obs.red_xy, obs.green_xy)
 
+        # Only a served page reads the ticks: without one, the episode loop skips a call a tick.
+        follow = tick if self.live_page is not None else None
         with self.interrupts.interruptible():
             measured = self.experiment.evaluate_point(
-                params, repeats, point, on_episode=episode_done, on_tick=tick
+                params, repeats, point, on_episode=episode_done, on_tick=follow
             )
         return measured
 
