@@ -32,6 +32,7 @@ from allibot.errors import (
     describe,
     exit_with,
 )
+from allibot.optim.prior import prior_of
 from allibot.results import LOG_FILE
 
 register_configs()  # also where a launcher unpickles the task in another process (Ray)
@@ -86,7 +87,9 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
 def main() -> None:
     register_configs()
     try:
-        preflight(sys.argv[1:])
+        for cfg in preflight(sys.argv[1:]):
+            if cfg.mode == "optimize" and cfg.resume is None:
+                prior_of(cfg)  # a prior that cannot be used is refused before any run starts
     except ConfigError as exc:
         fail(str(exc))
     sys.argv += resume_in_place(sys.argv[1:])

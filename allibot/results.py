@@ -20,6 +20,9 @@ from typing import Any
 from omegaconf import DictConfig
 
 RESULT_FILE = "result.json"
+# The generators a trial may name (Trial.generator); the optimizer's nodes carry these names.
+SOBOL_GENERATOR, GP_GENERATOR = "Sobol", "GP"
+FAILED_SPEED_CM_S = 0.0  # what the GP is told of a GP point whose runs kept failing
 CONFIG_FILE = "config.yaml"  # the run's own resolved config, what resume runs with
 LOG_FILE = "allibot.log"  # the run's log: tracebacks and library chatter, beside the record
 
@@ -134,6 +137,32 @@ class Confirmation(PointSummary):
 
 
 @dataclass
+class PriorSource:
+    """One earlier optimization whose points inform this one (``optimizer.prior``)."""
+
+    run_dir: str
+    mlflow_run_id: str | None
+    backend: str
+    terrain: str
+    slope_deg: float
+    gait: str
+    points: int  # measured points taken from it: baseline, trials, confirmation
+
+
+@dataclass
+class Prior:
+    """What the earlier runs contributed: the GP's prior mean is their landscape times ``weight``.
+
+    ``weight`` is fitted on this run's own points at every GP trial (1: the prior's shape at
+    this robot's scale, 0: ignored, a cold start); ``weights`` holds it per trial index."""
+
+    sources: list[PriorSource] = field(default_factory=list)
+    points: int = 0
+    weight: float | None = None  # at the last GP trial
+    weights: dict[str, float] = field(default_factory=dict)  # trial index -> weight fitted when choosing it
+
+
+@dataclass
 class OptimizationResult:
     header: Header
     status: RunStatus = RunStatus.RUNNING
@@ -148,6 +177,7 @@ class OptimizationResult:
     mlflow_run_id: str | None = None
     best_model: ModelBest | None = None
     confirmation: Confirmation | None = None
+    prior: Prior | None = None  # optimizer.prior: the earlier runs that informed the GP
 
     def completed_trials(self) -> list[Trial]:
         return [t for t in self.trials if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None]
@@ -222,6 +252,9 @@ def from_json(data: dict[str, Any]) -> Result:
     confirmation = body.get("confirmation")
     if confirmation is not None:
         confirmation = _build(Confirmation, {**confirmation, "status": TrialStatus(confirmation["status"])})
+    prior = body.get("prior")
+    if prior is not None:
+        prior = _build(Prior, {**prior, "sources": [_build(PriorSource, s) for s in prior.get("sources", [])]})
     return _build(
         OptimizationResult,
         {
@@ -233,6 +266,7 @@ def from_json(data: dict[str, Any]) -> Result:
             "best": best,
             "best_model": best_model,
             "confirmation": confirmation,
+            "prior": prior,
         },
     )
 

@@ -7,6 +7,7 @@ multirun with one bad value fails before its first job, not halfway through.
 from __future__ import annotations
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import DictConfig
 
 from allibot.config.compose import apply_calibration, compose_config
 from allibot.config.errors import one_line
@@ -45,11 +46,12 @@ def overrides_from_argv(argv: list[str]) -> list[str] | None:
     return overrides
 
 
-def preflight(argv: list[str]) -> None:
-    """Raise ``ConfigError`` (one line) when any run of this command line would be refused."""
+def preflight(argv: list[str]) -> list[DictConfig]:
+    """Raise ``ConfigError`` (one line) when any run of this command line would be refused;
+    return the configs checked, one per distinct sweep value (none for help or info)."""
     overrides = overrides_from_argv(argv)
     if overrides is None:
-        return
+        return []
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except Exception as exc:  # Hydra's grammar errors
@@ -65,6 +67,7 @@ def preflight(argv: list[str]) -> None:
         else:
             first.append(override.input_line)
     candidates = [first] + [first[:i] + v + first[i + 1 :] for i, v in variants]
+    checked = []
     for candidate in candidates:
         try:
             cfg = compose_config([o for o in candidate if not o.lstrip("+~").startswith("hydra")])
@@ -74,3 +77,5 @@ def preflight(argv: list[str]) -> None:
             raise ConfigError(one_line(exc)) from None
         apply_calibration(cfg)
         validate(cfg)
+        checked.append(cfg)
+    return checked

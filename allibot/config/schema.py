@@ -120,6 +120,10 @@ class OptimizerConfig:
     exploration_ratio: float = 0.5  # EI-plus over-exploitation threshold t_σ
     incumbent: str = "posterior_mean"  # EI's incumbent, one of INCUMBENTS (MATLAB: posterior mean)
     noise: str = "fitted"  # one of NOISE_MODELS (MATLAB: one fitted noise level)
+    # Earlier optimizations (run dirs or MLflow run ids, one or a list) whose points inform the GP:
+    # its mean is their landscape, weighted by what this run's points say (docs/optimizer.md).
+    prior: Any = None
+    prior_seed_points: int = 0  # K_S with a prior: it already says where to look, so the GP starts at once
 
 
 # The option names the optimizer implements (allibot/optim/strategy.py maps each to its code).

@@ -125,6 +125,24 @@ def _validate_optimizer(opt: DictConfig) -> None:
         opt.acquisition in ACQUISITIONS,
         f"optimizer.acquisition: '{opt.acquisition}' is unknown; allowed: {', '.join(ACQUISITIONS)}",
     )
+    _validate_prior(opt)
+
+
+def _validate_prior(opt: DictConfig) -> None:
+    if opt.prior is None:
+        return
+    prior = opt.prior
+    items = [prior] if isinstance(prior, str) else list(prior) if OmegaConf.is_list(prior) else None
+    _require(
+        bool(items) and all(isinstance(s, str) and s.strip() for s in items),
+        f"optimizer.prior: expected a run dir, an MLflow run id, or a list of them; got {opt.prior!r}",
+    )
+    _require(opt.strategy == "bo", f"optimizer.prior: needs optimizer.strategy=bo (the GP), not '{opt.strategy}'")
+    _require(
+        0 <= opt.prior_seed_points <= opt.max_evaluations,
+        f"optimizer.prior_seed_points: {opt.prior_seed_points} must be a whole number from 0 to "
+        f"optimizer.max_evaluations ({opt.max_evaluations})",
+    )
 
 
 def _validate_task(task: DictConfig) -> None:

@@ -13,12 +13,13 @@ from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
 from allibot.logs import adopt_library_loggers
-from allibot.optim.ax_private import set_acquisition_options
+from allibot.optim.ax_private import fitted_model, set_acquisition_options
+from allibot.optim.prior import PriorPoints
+from allibot.optim.prior_gp import prior_weight
 from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
-from allibot.results import ModelBest, OptimizationResult, PointSummary, TrialStatus
+from allibot.results import FAILED_SPEED_CM_S, ModelBest, OptimizationResult, PointSummary, TrialStatus
 
 OBJECTIVE = "speed_cm_s"
-FAILED_SPEED_CM_S = 0.0  # what the GP is told of a point whose runs kept failing
 AX_EXPERIMENT_FILE = "ax_experiment.json"
 
 
@@ -38,7 +39,10 @@ def quiet_ax() -> None:
 
 
 class AxLoop:
-    def __init__(self, cfg: DictConfig) -> None:
+    """``prior``: the earlier runs' points (``optimizer.prior``); the GP's mean is then their
+    landscape, and ``optimizer.prior_seed_points`` Sobol points replace ``seed_points``."""
+
+    def __init__(self, cfg: DictConfig, prior: PriorPoints | None = None) -> None:
         quiet_ax()
         self.opt = cfg.optimizer
         space = {name: (float(lo), float(hi)) for name, (lo, hi) in cfg.gait.search_space.items()}
@@ -51,11 +55,13 @@ class AxLoop:
         self.strategy = build_strategy(
             self.opt.strategy,
             self.opt.acquisition,
-            int(self.opt.seed_points),
+            int(self.opt.seed_points if prior is None else self.opt.prior_seed_points),
             len(space),
             int(cfg.seed),
             float(self.opt.exploration_ratio),
             self.opt.incumbent,
+            prior=prior,
+            bounds=list(space.values()),
         )
         self.client.set_generation_strategy(self.strategy)
         self.names = list(space)
@@ -83,6 +89,11 @@ class AxLoop:
             set_acquisition_options(self.strategy, GP_NODE, costs=list(self.costs))
         ((index, params),) = self.client.get_next_trials(max_trials=1).items()
         return index, {k: float(v) for k, v in params.items()}, self.strategy.current_node_name
+
+    def prior_weight(self) -> float | None:
+        """The weight the GP last gave the prior's landscape (None before a GP trial, or without a prior)."""
+        model = fitted_model(self.strategy, GP_NODE) if self.opt.strategy == "bo" else None
+        return None if model is None else prior_weight(model)
 
     def tell(self, index: int, point: PointSummary, generator: str = "") -> None:
         """A measured point, or a failed one: a failed seed point is replaced (Ax ``FAILED``, so

@@ -50,6 +50,16 @@ def acquisition_on(
         acquisition._model, acquisition.acqf = saved_model, saved_acqf
 
 
+def fitted_model(strategy: GenerationStrategy, node: str) -> Model | None:
+    """The BoTorch model the node's generator last fitted (None before its first fit).
+
+    Ax's ``Client`` exposes predictions, not the fitted model's hyper-parameters (the
+    weight a prior was given)."""
+    (spec,) = strategy.nodes_by_name[node].generator_specs
+    adapter = spec._fitted_adapter
+    return None if adapter is None else adapter.generator.surrogate.model
+
+
 def set_acquisition_options(strategy: GenerationStrategy, node: str, **options: Any) -> None:
     """Add ``options`` to the acquisition options the GP node's generator is built with.
 

@@ -24,16 +24,19 @@ from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, desc
 from allibot.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.interrupts import DeferredInterrupts
+from allibot.optim.prior import absolute_sources, describe_prior, prior_of
 from allibot.optim.record import RunRecord
 from allibot.progress import Progress, format_params, format_speed
 from allibot.results import (
     CONFIG_FILE,
+    GP_GENERATOR,
     LOG_FILE,
     Best,
     Confirmation,
     Header,
     OptimizationResult,
     PointSummary,
+    Prior,
     RunStatus,
     Trial,
     TrialStatus,
@@ -71,6 +74,9 @@ class Optimization:
         goal, radius = task_from(cfg.task).goal_xy, float(cfg.task.acceptance_radius_m)
         self.live = LiveState((float(goal[0]), float(goal[1])), radius)  # what the live page shows
         self.live_page = LivePage(self.live, int(cfg.tracking.live_port)) if cfg.tracking.live else None
+        if cfg.optimizer.prior is not None and not self.resumed:
+            cfg.optimizer.prior = absolute_sources(cfg.optimizer.prior)  # found again on resume, from anywhere
+        self.prior = prior_of(cfg)
         if self.resumed:
             self.record = RunRecord.load(run_dir)
         else:
@@ -82,11 +88,13 @@ class Optimization:
                 optimizer=OmegaConf.to_container(cfg.optimizer, resolve=True),
                 search_space=OmegaConf.to_container(cfg.gait.search_space, resolve=True),
             )
+            if self.prior is not None:
+                self.result.prior = Prior(list(self.prior.sources), len(self.prior.y))
         self.cfg, self.run_dir, self.progress, self.sweep = cfg, run_dir, progress, sweep
         self.budget = int(cfg.optimizer.max_evaluations)
         self.repeats = int(cfg.optimizer.repeats)
         self.experiment = Experiment(cfg)
-        self.ax = AxLoop(cfg)
+        self.ax = AxLoop(cfg, self.prior)
         self._current: tuple[Trial | None, str | None] | None = None  # the point being measured
         self._doing = "starting"  # what the loop is doing, for the one-line error
         self.interrupts = DeferredInterrupts()
@@ -139,17 +147,35 @@ class Optimization:
                 f"resumed {self.run_dir}: {self.record.used_budget()}/{self.budget} evaluations done"
             )
         else:
-            self.result.mlflow_run_id = self.mirror.start_parent()
+            self.result.mlflow_run_id = self.mirror.start_parent(**self._prior_tags())
             self.record.save()
             self.progress.log(
                 f"optimize {cfg.gait.name} on {cfg.terrain.name} {cfg.slope:+g} deg "
                 f"({cfg.backend.name}): K_E={self.budget}, K_S={cfg.optimizer.seed_points}, "
                 f"{cfg.optimizer.acquisition}, {self.repeats} repeat(s); run dir {self.run_dir}"
             )
+        if self.prior is not None:
+            self.progress.log(f"prior: {describe_prior(self.result.prior)}")
         if self.live_page is not None:
             self.progress.log(f"live page: {self.live_page.url} (on this machine only)")
         if self.result.baseline is None:
             self._baseline()
+
+    def _prior_tags(self) -> dict[str, str]:
+        """The parent run links its prior's runs: their MLflow run ids (or run dirs, untracked)."""
+        if self.result.prior is None:
+            return {}
+        sources = self.result.prior.sources
+        return {"prior_runs": ",".join(s.mlflow_run_id or s.run_dir for s in sources)[:5000]}
+
+    def _note_prior_weight(self, index: int, n: int) -> str:
+        """Record the weight the GP gave the prior when it chose trial ``index``; a note for the progress line."""
+        prior, weight = self.result.prior, self.ax.prior_weight()
+        if prior is None or weight is None:
+            return ""
+        prior.weight, prior.weights[str(index)] = weight, weight
+        self.tracker.log_metric("prior_weight", weight, n)
+        return f"; prior weight {weight:.2f}"
 
     def _reconcile_tracking(self) -> None:
         """Make MLflow agree with the record before going on (the record is the truth)."""
@@ -201,6 +227,7 @@ class Optimization:
         n = self.record.used_budget() + 1
         self._doing = f"choosing trial {n}"
         index, tuned, node = self.ax.next_trial()
+        prior_note = self._note_prior_weight(index, n) if node == GP_GENERATOR else ""
         params = self.experiment.params_with(tuned)
         run_id = self.tracker.start_child(f"trial-{n:03d}", params, {"trial": str(index), "generator": node})
         trial = self.record.begin_trial(index, tuned, node, run_id)
@@ -230,6 +257,7 @@ class Optimization:
             f"trial {n}/{self.budget} [{node}] {format_params(tuned)}: {format_speed(summary.mean_speed_cm_s)}"
             + (f" ({trial.status}: {summary.reason})" if trial.status == TrialStatus.FAILED else "")
             + f"; best {format_speed(best.speed_cm_s if best else None)}"
+            + prior_note
         )
 
     def _recommend_and_confirm(self) -> None:
@@ -339,6 +367,7 @@ class Optimization:
             + (f" ({reached(result.baseline)} reached)" if result.baseline else "")
             + (f"; improvement {factor:.2f}x" if factor else "")
             + (f" ({result.improvement_note})" if result.improvement_note else "")
+            + (f"; prior: {describe_prior(result.prior)}" if result.prior else "")
             + f"; wrote {self.record.path}; MLflow run {result.mlflow_run_id}"
             + (
                 f" (not all in MLflow yet: python -m allibot.sync {self.run_dir})"

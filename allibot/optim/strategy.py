@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 from ax.adapter.registry import Generators
 from ax.core.trial_status import TrialStatus
 from ax.generation_strategy.generation_strategy import GenerationNode, GenerationStrategy
@@ -11,7 +9,7 @@ from ax.generation_strategy.generator_spec import GeneratorSpec
 from ax.generation_strategy.transition_criterion import MinTrials
 from ax.generators.torch.botorch_modular.kernels import ScaleMaternKernel
 from ax.generators.torch.botorch_modular.surrogate import ModelConfig, SurrogateSpec
-from ax.storage.botorch_modular_registry import register_acquisition_function
+from ax.storage.botorch_modular_registry import register_acquisition_function, register_model
 from botorch.acquisition import (
     LogExpectedImprovement,
     ProbabilityOfImprovement,
@@ -19,10 +17,13 @@ from botorch.acquisition import (
     qLogNoisyExpectedImprovement,
 )
 from botorch.models import SingleTaskGP
-from gpytorch.priors import GammaPrior, LogNormalPrior
 
 from allibot.config.schema import ACQUISITIONS, STRATEGIES
 from allibot.optim.ei_plus import ExpectedImprovementPlus
+from allibot.optim.kernel import kernel_options
+from allibot.optim.prior import PriorPoints
+from allibot.optim.prior_gp import PriorGP
+from allibot.results import GP_GENERATOR, SOBOL_GENERATOR
 
 ACQUISITION_CLASSES = {
     "ei_plus": LogExpectedImprovement,
@@ -37,12 +38,14 @@ ACQUISITION_CLASSES = {
 assert tuple(ACQUISITION_CLASSES) == ACQUISITIONS  # the names the config accepts, each implemented
 for _acqf in ACQUISITION_CLASSES.values():
     register_acquisition_function(_acqf)
+register_model(PriorGP)  # likewise for the GP with a prior (optimizer.prior)
 
 
 PLUS_ACQUISITIONS = ("ei_plus", "ei_per_second_plus")  # with MATLAB's over-exploitation rule
 PER_SECOND = "ei_per_second_plus"  # EI per predicted second of evaluation, the costs from AxLoop
 
-SOBOL_NODE, GP_NODE = "Sobol", "GP"  # the generation nodes' names, as the record's trials show them
+# The generation nodes' names, as the record's trials show them.
+SOBOL_NODE, GP_NODE = SOBOL_GENERATOR, GP_GENERATOR
 
 
 def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
@@ -70,25 +73,33 @@ def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
 
 
 def gp_node(
-    acquisition: str, dims: int, exploration_ratio: float, incumbent: str = "posterior_mean", priors: bool = True
+    acquisition: str,
+    dims: int,
+    exploration_ratio: float,
+    incumbent: str = "posterior_mean",
+    priors: bool = True,
+    prior: PriorPoints | None = None,
+    bounds: list[list[float]] | None = None,
 ) -> GenerationNode:
-    """bayesopt's GP, ARD Matérn 5/2 times a signal variance, with weak priors on both.
-
-    Without priors the maximum-likelihood length-scales degenerate on a handful of points
-    (some at 10²-10³, the parameter ignored; others at 0.08 of the box), and on 5-D gaits the
-    GP stays stuck near the baseline. The priors are BoTorch's: a log-normal length-scale
-    prior whose median grows with √d (Hvarfner et al. 2024) and a Gamma(2, 0.15) signal
-    variance (docs/optimizer.md, "Surrogate").
-    """
-    options: dict = {"ard_num_dims": dims}
-    if priors:
-        options["lengthscale_prior"] = LogNormalPrior(loc=math.sqrt(2) + math.log(dims) / 2, scale=math.sqrt(3))
-        options["outputscale_prior"] = GammaPrior(2.0, 0.15)
+    """bayesopt's GP (``allibot.optim.kernel``); with ``prior`` (and the search space's
+    ``bounds``, [low, high] per parameter) its mean is the prior's landscape
+    (``allibot.optim.prior_gp``)."""
+    options = kernel_options(dims, priors)
+    model_class, model_options = SingleTaskGP, {}
+    if prior is not None:
+        model_class = PriorGP
+        # Plain lists: Ax saves the generator's options with the experiment (JSON).
+        model_options = {
+            "prior_x": [list(x) for x in prior.x],
+            "prior_y": list(prior.y),
+            "bounds": [[b[0] for b in bounds], [b[1] for b in bounds]],
+        }
     model = ModelConfig(
-        botorch_model_class=SingleTaskGP,
+        botorch_model_class=model_class,
+        model_options=model_options,
         covar_module_class=ScaleMaternKernel,
         covar_module_options=options,
-        name="matern52",
+        name="matern52" if prior is None else "matern52+prior",
     )
     kwargs = {
         "surrogate_spec": SurrogateSpec(model_configs=[model]),
@@ -119,10 +130,12 @@ def build_strategy(
     exploration_ratio: float,
     incumbent: str = "posterior_mean",
     priors: bool = True,
+    prior: PriorPoints | None = None,
+    bounds: list[list[float]] | None = None,
 ) -> GenerationStrategy:
     """``strategy``: ``bo`` (Sobol then GP), ``sobol`` or ``random`` (the comparison baselines)."""
     if strategy == "bo":
-        gp = gp_node(acquisition, dims, exploration_ratio, incumbent, priors)
+        gp = gp_node(acquisition, dims, exploration_ratio, incumbent, priors, prior, bounds)
         nodes = [sobol_node(n_seed, seed, then=GP_NODE), gp]
         return GenerationStrategy(name=f"Sobol+GP:{acquisition}", nodes=nodes)
     if strategy == "sobol":

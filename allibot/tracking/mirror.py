@@ -62,6 +62,7 @@ def parent_summary(result: OptimizationResult) -> dict[str, float | None]:
         "best_model_predicted_speed_cm_s": model.predicted_speed_cm_s if model else None,
         "confirmed_speed_cm_s": confirmation.mean_speed_cm_s if confirmation else None,
         "confirmed_sem_cm_s": confirmation.sem_cm_s if confirmation else None,
+        "prior_weight": result.prior.weight if result.prior else None,
     }
 
 

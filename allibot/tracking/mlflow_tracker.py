@@ -98,6 +98,11 @@ class MlflowTracker:
         if best_so_far is not None:
             self._log(self.parent_id, metrics={"best_so_far_cm_s": best_so_far}, step=step)
 
+    @guarded(redundant_after_catch_up=True)
+    def log_metric(self, key: str, value: float, step: int) -> None:
+        """A metric of the parent run at a step (a trial's number)."""
+        self._log(self.parent_id, metrics={key: value}, step=step)
+
     @guarded(redundant_after_catch_up=True, last_chance=True)
     def finish_parent(
         self,

@@ -1,0 +1,229 @@
+"""Sim-to-real transfer: how many robot evaluations ``optimizer.prior`` saves, on stand-in robots.
+
+    python benchmarks/bench_transfer.py [--robot 'robot=allibot_lab'] [--tasks thesis3d,gait5d]
+        [--arms cold,nominal,calibrated,misleading] [--seeds 10] [--evaluations 15]
+        [--calibration-trials 3] [--misleading 'terrain=slip'] [--reference-points 128]
+
+The "robot" is a stand-in the model does not share its physics with: ``--robot`` overrides
+on the nominal config (default ``robot=allibot_lab``, conf/robot/allibot_lab.yaml, on MuJoCo;
+``--robot 'backend=pybullet'`` is the nominal robot on PyBullet, about 15 times slower a
+run). The model is the nominal robot on MuJoCo. For every task and seed, one robot
+optimization of ``--evaluations`` (K_E) per arm, through ``run_optimize`` as the CLI runs it:
+
+- ``cold``: no prior (today's default: K_S = 3 Sobol points, then the GP);
+- ``nominal``: ``optimizer.prior`` = a K_E-evaluation optimization of the nominal model;
+- ``calibrated``: the stand-in's first ``--calibration-trials`` trials (a cold start's
+  baseline and Sobol points, ``python -m allibot optimizer.max_evaluations=3``) calibrate
+  the model (``mode=calibrate``, its default keys), then ``optimizer.prior`` = an
+  optimization of the calibrated model. Those trials are robot evaluations: they are
+  counted in this arm's figures;
+- ``misleading``: ``optimizer.prior`` = an optimization of the model on another terrain
+  (``--misleading``, default the slippery floor).
+
+The priors and the calibration are made once per task (seed 0) and shared by every seed.
+Printed per task and arm: robot evaluations until the best observed point's true value is
+within 95 % of the stand-in's optimum (median and quartiles; a run that never gets there
+counts as K_E + 1, shown ``>K_E``), the true value at K_E = 5, 10, 15 as a % of the
+optimum, the prior weight the GP ended with, and the wall time per robot optimization. A
+point's true value is the mean of 3 fresh runs (``bench_peers.SimulatorObjective``); the
+optimum is the best of a dense Sobol sweep on the stand-in (``--reference-points`` × 3
+runs, cached in benchmarks/.cache/) and every true value measured here.
+
+How long on the 2-core machine (MuJoCo stand-in): a robot optimization takes about 25 s,
+so 2 tasks × 4 arms × 10 seeds about 35 min; the priors, the calibration (about 2 min a
+task) and the sweeps (128 × 3 runs, about 2 min a task, once) add about 10 min.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_peers import SCRATCH, TASKS, Quiet, SimulatorObjective, Task, median_quartiles, quiet, reference  # noqa: E402
+
+from allibot.config import compose_config  # noqa: E402
+from allibot.config.compose import apply_calibration  # noqa: E402
+from allibot.optim.run import run_optimize  # noqa: E402
+from allibot.results import RESULT_FILE, OptimizationResult, TrialStatus, load_result  # noqa: E402
+from allibot.sim2real.calibration import run_calibrate  # noqa: E402
+
+ARMS = ("cold", "nominal", "calibrated", "misleading")
+TARGET = 0.95
+CHECKPOINTS = (5, 10, 15)
+PRIOR_SEED = 0
+
+
+@dataclass
+class ArmRun:
+    to_target: int  # robot evaluations until the best observed point is within TARGET of the optimum
+    values: list[float]  # true value of the best observed point after each robot evaluation (k = 1..K_E)
+    weight: float | None  # the prior weight the GP ended with
+    wall_s: float
+
+
+@dataclass
+class Priors:
+    """Per task: the prior run dir of each arm, and the robot evaluations the arm spent before its run."""
+
+    dirs: dict[str, list[str]] = field(default_factory=dict)
+    spent: dict[str, int] = field(default_factory=dict)
+
+
+def optimize(overrides: list[str], name: str, calibration: str | None = None) -> Path:
+    run_dir = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=SCRATCH))
+    cfg = compose_config([*overrides, f"tracking.uri=sqlite:///{SCRATCH / 'mlflow.db'}"])
+    if calibration is not None:
+        cfg.calibration = calibration
+        apply_calibration(cfg)
+    run_optimize(cfg, run_dir, progress=Quiet())
+    return run_dir
+
+
+def make_priors(task: Task, robot: list[str], args: argparse.Namespace) -> Priors:
+    base = [*task.overrides, f"seed={PRIOR_SEED}", f"optimizer.max_evaluations={args.evaluations}"]
+    priors = Priors()
+    start = time.perf_counter()
+    if "nominal" in args.arms:
+        priors.dirs["nominal"] = [str(optimize(base, "nominal"))]
+    if "misleading" in args.arms:
+        priors.dirs["misleading"] = [str(optimize([*base, *args.misleading], "misleading"))]
+    if "calibrated" in args.arms:
+        trials = args.calibration_trials
+        first = optimize(
+            [*task.overrides, *robot, f"seed={PRIOR_SEED}", f"optimizer.max_evaluations={trials}"], "first"
+        )
+        cal_dir = Path(tempfile.mkdtemp(prefix="calibrate-", dir=SCRATCH))
+        cfg = compose_config(
+            [
+                *task.overrides,
+                "mode=calibrate",
+                f"calibrate.data={first}",
+                f"seed={PRIOR_SEED}",
+                f"tracking.uri=sqlite:///{SCRATCH / 'mlflow.db'}",
+            ]
+        )
+        fitted = run_calibrate(cfg, cal_dir, progress=Quiet())
+        print(f"  calibrated on {trials} robot trials + baseline: " + describe_fit(fitted))
+        priors.dirs["calibrated"] = [str(optimize(base, "calibrated", str(cal_dir / "calibrated.yaml")))]
+        priors.spent["calibrated"] = trials
+    print(f"  priors made in {time.perf_counter() - start:.0f} s")
+    return priors
+
+
+def describe_fit(fitted: dict) -> str:
+    values = ", ".join(f"{k}={v:.3g}" for k, v in fitted["parameters"].items())
+    return f"{values} (msle {fitted['before']['msle']:.3g} -> {fitted['after']['msle']:.3g})"
+
+
+def robot_run(
+    task: Task, robot: list[str], arm: str, priors: Priors, seed: int, args: argparse.Namespace
+) -> tuple[OptimizationResult, float]:
+    overrides = [*task.overrides, *robot, f"seed={seed}", f"optimizer.max_evaluations={args.evaluations}"]
+    if arm != "cold":
+        overrides.append(f"optimizer.prior=[{','.join(priors.dirs[arm])}]")
+    start = time.perf_counter()
+    run_dir = optimize(overrides, f"{arm}-{seed}")
+    wall = time.perf_counter() - start
+    return load_result(run_dir / RESULT_FILE), wall
+
+
+def best_observed_values(result: OptimizationResult, truth: SimulatorObjective, names: list[str]) -> list[float]:
+    """The true value of the best observed point (baseline included) after each trial."""
+    cache: dict[tuple, float] = {}
+
+    def true_value(params: dict[str, float]) -> float:
+        key = tuple(round(params[n], 6) for n in names)
+        if key not in cache:
+            cache[key] = truth.true_value({n: params[n] for n in names})
+        return cache[key]
+
+    best_params, best_mean = result.baseline.params, result.baseline.mean_speed_cm_s or 0.0
+    values = []
+    for trial in result.trials:
+        if trial.status == TrialStatus.COMPLETED and (trial.mean_speed_cm_s or 0.0) > best_mean:
+            best_params, best_mean = trial.params, trial.mean_speed_cm_s
+        values.append(true_value(best_params))
+    return values
+
+
+def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
+    robot_task = Task(f"{task.name}@{'_'.join(robot).replace('=', '-') or 'nominal'}", [*task.overrides, *robot])
+    names = list(task.bounds())
+    print(f"\n{task.name} on the stand-in ({' '.join(robot)}), K_E {args.evaluations}, {args.seeds} seeds")
+    sweep_best, _ = reference(robot_task, args.reference_points)
+    priors = make_priors(task, robot, args)
+    runs: dict[str, list[ArmRun]] = {arm: [] for arm in args.arms}
+    for seed in range(args.seeds):
+        truth = SimulatorObjective(robot_task.overrides, seed, confirm=3)
+        try:
+            for arm in args.arms:
+                result, wall = robot_run(task, robot, arm, priors, seed, args)
+                values = best_observed_values(result, truth, names)
+                weight = result.prior.weight if result.prior else None
+                runs[arm].append(ArmRun(0, values, weight, wall))
+                print(f"  seed {seed} {arm:10s} " + " ".join(f"{v:.2f}" for v in values) + f"  ({wall:.0f} s)")
+        finally:
+            truth.close()
+    optimum = max([sweep_best, *(v for arm_runs in runs.values() for r in arm_runs for v in r.values)])
+    print(f"\n{task.name}: stand-in optimum {optimum:.3f} cm/s (sweep best {sweep_best:.3f})")
+    header = "| arm | evaluations to 95 % (median, q25-q75) | " + " | ".join(
+        f"% at {k}" for k in CHECKPOINTS if k <= args.evaluations
+    )
+    print(header + " | prior weight (median) | wall per run |")
+    print("|---" * (header.count("|") + 1) + "|")
+    for arm, arm_runs in runs.items():
+        spent = priors.spent.get(arm, 0)
+        counts = []
+        for r in arm_runs:
+            reached = next((k for k, v in enumerate(r.values, start=1) if v >= TARGET * optimum), None)
+            counts.append(spent + (reached if reached is not None else args.evaluations + 1))
+        q50, q25, q75 = median_quartiles(counts)
+        never = args.evaluations + 1 + spent
+        shown = [f">{args.evaluations + spent}" if c >= never else f"{c:g}" for c in (q50, q25, q75)]
+        cells = []
+        for k in CHECKPOINTS:
+            if k <= args.evaluations:
+                pct = [100 * r.values[k - 1] / optimum for r in arm_runs]
+                m, lo, hi = median_quartiles(pct)
+                cells.append(f"{m:.1f} ({lo:.1f}-{hi:.1f})")
+        weights = [r.weight for r in arm_runs if r.weight is not None]
+        weight = f"{statistics.median(weights):.2f}" if weights else "-"
+        wall = statistics.median(r.wall_s for r in arm_runs)
+        label = arm + (f" (+{spent} calibration trials)" if spent else "")
+        cells = [f"{shown[0]} ({shown[1]}-{shown[2]})", *cells, weight, f"{wall:.0f} s"]
+        print(f"| {label} | " + " | ".join(cells) + " |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="robot=allibot_lab", help="the stand-in's overrides, one string")
+    parser.add_argument("--tasks", default="thesis3d,gait5d")
+    parser.add_argument("--arms", default=",".join(ARMS))
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--evaluations", type=int, default=15)
+    parser.add_argument("--calibration-trials", type=int, default=3)
+    parser.add_argument("--misleading", default="terrain=slip", help="the misleading prior's overrides")
+    parser.add_argument("--reference-points", type=int, default=128)
+    args = parser.parse_args()
+    args.arms = args.arms.split(",")
+    args.misleading = shlex.split(args.misleading)
+    for arm in args.arms:
+        if arm not in ARMS:
+            parser.error(f"--arms: unknown arm '{arm}'; allowed: {', '.join(ARMS)}")
+    quiet()
+    robot = shlex.split(args.robot)
+    for name in args.tasks.split(","):
+        if name not in TASKS or TASKS[name].overrides is None:
+            parser.error(f"--tasks: '{name}' is not a simulator task; allowed: thesis3d, gait5d")
+        run_task(TASKS[name], robot, args)
+
+
+if __name__ == "__main__":
+    main()
