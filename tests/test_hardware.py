@@ -19,21 +19,37 @@ import tty
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 import serial
 
+from allibot.backends.base import Observation
 from allibot.clock import SharedClock
-from allibot.emulator.robot import CONTROL_DT, LEAD_S
+from allibot.emulator.firmware import MirrorFirmware
+from allibot.emulator.robot import CONTROL_DT, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import Decoder, Message, Nack, Type
 from tests.allibot_cli import ROOT, allibot, read_record, start
 from tests.emulator_process import backend_overrides, emulator_process, truth
 
 GOAL = 0.4
+RADIUS = 0.05  # task.acceptance_radius_m, the host's and the emulator's default
+# The camera's error on the marker centroid, on the floor (docs/hardware.md, section 8): the
+# emulator draws each marker to the nearest pixel and the detector finds it within a pixel
+# (tests/test_vision.py), under 1.5 px, 4 mm. The host ends a run as reached when its camera
+# sees the centroid within r: the true centroid then came within r plus this.
+CAMERA_ERROR_M = 0.005
+# Host against true speed (docs/hardware.md): that error at the start and where the camera saw
+# the goal (1.3 % + 1.4 % of the 0.4 m course to r), and its frames' stamps on the simulated
+# clock (a frame and the lock-step lead, under 0.1 s at either end of a run of 4 s or more).
+SPEED_TOLERANCE = 0.05
 
 
-def start_to_goal_m(run: dict) -> float:
-    """The true distance from the run's start to the goal (m)."""
-    return float(((GOAL - run["start_xy"][0]) ** 2 + run["start_xy"][1] ** 2) ** 0.5)
+def assert_reached_at_the_true_speed(camera_speed_cm_s: float, true_run: dict) -> None:
+    """A run the host counted as reached: truly at the goal, within the camera's error, and
+    the host's speed the true one (the emulator's ground truth, computed like the host's)."""
+    assert true_run["missed_m"] <= CAMERA_ERROR_M, true_run
+    assert true_run["final_distance_m"] <= RADIUS + CAMERA_ERROR_M, true_run
+    assert camera_speed_cm_s == pytest.approx(true_run["speed_cm_s"], rel=SPEED_TOLERANCE), true_run
 
 
 @pytest.fixture(scope="module", params=["mirror", pytest.param("avr", marks=pytest.mark.slow)])
@@ -81,11 +97,8 @@ def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(em
     measured += result["confirmation"]["speeds_cm_s"]  # the recommended point's fresh run
     runs = truth(emulator)["runs"][before:]
     assert len(runs) == 5 + 1
-    # Truly at the goal (within r plus the camera's few millimetres), at the true speed start to goal.
-    assert all(r["final_distance_m"] <= 0.05 + 0.005 for r in runs), [r["final_distance_m"] for r in runs]
-    true_speeds = [r.get("speed_cm_s") or 100 * start_to_goal_m(r) / (r["end_t"] - r["start_t"]) for r in runs]
-    for camera, true in zip(measured, true_speeds, strict=True):
-        assert camera == pytest.approx(true, rel=0.05)
+    for camera, true_run in zip(measured, runs, strict=True):
+        assert_reached_at_the_true_speed(camera, true_run)
 
 
 @pytest.mark.parametrize(
@@ -167,9 +180,6 @@ def avr_emulator(tmp_path_factory):
         yield info
 
 
-# slow until the emulator's ground truth has a speed for a run the camera saw reach the goal a few mm
-# before the true centroid did (seen once in CI: no 'speed_cm_s' in the truth; see the closing note).
-@pytest.mark.slow
 def test_a_run_on_the_avr_firmware_reaches_the_goal_at_the_true_speed_and_keeps_its_port_to_itself(
     avr_emulator, tmp_path
 ):
@@ -190,9 +200,35 @@ def test_a_run_on_the_avr_firmware_reaches_the_goal_at_the_true_speed_and_keeps_
     assert run.returncode == 0, stderr[-3000:]
     result = read_record(tmp_path / "first" / "run")
     (true_run,) = truth(avr_emulator)["runs"]
-    assert result["episode_statuses"] == ["reached"] and true_run["final_distance_m"] <= 0.05 + 0.005
-    assert result["speeds_cm_s"][0] == pytest.approx(true_run["speed_cm_s"], rel=0.05)
+    assert result["episode_statuses"] == ["reached"]
+    assert_reached_at_the_true_speed(result["speeds_cm_s"][0], true_run)
     assert true_run["steering"]["kd_body"] == pytest.approx(0.2)  # every gain reached the firmware
+
+
+def test_the_ground_truth_states_a_run_the_camera_saw_reach_the_goal_before_the_true_centroid(tmp_path):
+    """The host stops a run on its camera's view, which may see the goal reached a few mm
+    before the true centroid is within r: that run too has its true speed (to its closest
+    approach), and says by how much it missed r. One truly within r is timed when it got there."""
+    robot = EmulatedRobot(
+        [], lambda geometry: MirrorFirmware(0.5, geometry.joint_limits_deg), GOAL, RADIUS, tmp_path / "clock"
+    )
+    try:
+        for centroids in ([0.2, GOAL - RADIUS - 0.003], [0.2, GOAL - RADIUS + 0.002, GOAL - RADIUS + 0.01]):
+            robot.obs = Observation(1.0, np.array([0.1, 0.0]), np.array([-0.1, 0.0]))  # the centroid at 0
+            robot.keep_books(Message(Type.START))
+            for t, x in enumerate(centroids, start=2):
+                robot.obs = Observation(float(t), np.array([x + 0.1, 0.0]), np.array([x - 0.1, 0.0]))
+                robot.track_run()
+            robot.keep_books(Message(Type.STOP))
+    finally:
+        os.close(robot.master)
+        os.close(robot.slave_fd)
+    short, reached = robot.truth
+    assert short["reached_t"] is None and short["closest_t"] == 3.0
+    assert short["missed_m"] == pytest.approx(0.003) and short["final_distance_m"] == pytest.approx(RADIUS + 0.003)
+    assert short["speed_cm_s"] == pytest.approx(100 * GOAL / (3.0 - 1.0))
+    assert reached["reached_t"] == 3.0 and reached["closest_t"] == 4.0 and reached["missed_m"] == 0.0
+    assert reached["speed_cm_s"] == pytest.approx(100 * GOAL / (3.0 - 1.0))
 
 
 def test_the_robot_refuses_a_frame_of_the_old_protocol_with_a_nack_and_says_so(emulator):

@@ -13,5 +13,6 @@ lock-step with the emulator (``robot.py``); without it the emulator keeps the wa
 Faults for tests: ``GET /fault?kind=occlude|stall|silence|corrupt|drop&seconds=S`` (red
 marker hidden, camera frozen, nothing reaches the robot, the robot's frames corrupted,
 the radio link gone both ways).
-Ground truth: ``GET /truth`` (the runs' true speeds, computed like the host's).
+Ground truth: ``GET /truth`` (the runs' true speeds, computed like the host's, and how
+close each came to the goal; docs/hardware.md).
 """

@@ -7,8 +7,8 @@ clock file (``allibot.clock``), never faster than the wall clock. A host on that
 (``backend.clock``) says how far it has got, and the emulator waits for it rather than
 run more than ``LEAD_S`` ahead (lock-step), unless a fault is on or the host has said
 nothing new for ``FREE_AFTER_S`` (it is gone). Faults cut or corrupt the link, on the
-simulated clock; the ground truth records where every run started and ended and when it
-truly reached the goal.
+simulated clock; the ground truth records where every run started and ended, when it
+truly reached the goal (or how close it came) and its true speed.
 """
 
 from __future__ import annotations
@@ -137,6 +137,8 @@ class EmulatedRobot:
                 "start_xy": self.centroid().tolist(),
                 "start_t": self.backend_time(),
                 "reached_t": None,
+                "closest_m": self.distance_to_goal(),
+                "closest_t": self.backend_time(),
                 "steering": self._steering,  # what the host sent: every gain reaches the robot
             }
         elif m.type in (Type.STOP, Type.ESTOP):
@@ -156,18 +158,36 @@ class EmulatedRobot:
     def backend_time(self) -> float:
         return self.obs.time
 
+    def distance_to_goal(self) -> float:
+        return float(np.linalg.norm(self.centroid() - self.goal))
+
+    def track_run(self) -> None:
+        """The true centroid against the goal, every control tick of a run: when it first came
+        within r, and its closest approach."""
+        if self._run is None:
+            return
+        distance, now = self.distance_to_goal(), self.backend_time()
+        if distance < self._run["closest_m"]:
+            self._run["closest_m"], self._run["closest_t"] = distance, now
+        if self._run["reached_t"] is None and distance <= self.radius:
+            self._run["reached_t"] = now
+
     def close_run(self) -> None:
+        """The run's ground truth. The host ends a run as reached on its camera's view, which
+        may see the goal a few millimetres before the true centroid is within r: such a run's
+        true speed is taken to its closest approach, ``missed_m`` outside r, so every run the
+        host counted as reached has a true speed and says how far it truly was from r."""
         if self._run is not None:
             run, self._run = self._run, None
-            start = np.array(run["start_xy"])
             run["end_t"], run["end_xy"] = self.backend_time(), self.centroid().tolist()
-            # How far from the goal the run really ended: the host stops on its camera's view,
-            # which may see the goal reached a millimetre before the true centroid is inside r.
-            run["final_distance_m"] = float(np.linalg.norm(self.centroid() - self.goal))
-            if run["reached_t"] is not None:
-                run["speed_cm_s"] = (
-                    100 * float(np.linalg.norm(self.goal - start)) / (run["reached_t"] - run["start_t"])
-                )
+            run["final_distance_m"] = self.distance_to_goal()  # where it stood at STOP / ESTOP
+            run["missed_m"] = max(0.0, run["closest_m"] - self.radius)
+            arrived_t = run["closest_t"] if run["reached_t"] is None else run["reached_t"]
+            distance = float(np.linalg.norm(self.goal - np.array(run["start_xy"])))
+            # None for a run that never came closer to the goal than its start.
+            run["speed_cm_s"] = (
+                100 * distance / (arrived_t - run["start_t"]) if arrived_t > run["start_t"] else None
+            )
             self.truth.append(run)
 
     def held(self) -> bool:
@@ -201,12 +221,7 @@ class EmulatedRobot:
                 # Under the lock: the serial thread resets the same MuJoCo data on STOP, and
                 # stepping while it resets crashed the emulator (a segfault in libmujoco).
                 self.obs = self.backend.advance(CONTROL_DT)
-                if (
-                    self._run is not None
-                    and self._run["reached_t"] is None
-                    and np.linalg.norm(self.centroid() - self.goal) <= self.radius
-                ):
-                    self._run["reached_t"] = self.backend_time()
+                self.track_run()
                 self.sim_time += CONTROL_DT
                 self.clock.publish(self.sim_time)
             # Behind the wall clock (a busy machine): go on at once, both clocks stay together.
