@@ -1,6 +1,6 @@
 """Both cores: the default optimization on one and two workers, and the slope study's parallel speed-up.
 
-    python benchmarks/bench_parallel.py [--budget 4] [--jobs 2] [--before DIR] [--skip-sweep]
+    python benchmarks/bench_parallel.py [--budget 4] [--jobs 2] [--before DIR] [--rounds 1] [--skip-sweep]
 
 In one run, each in a fresh folder:
 
@@ -11,36 +11,59 @@ In one run, each in a fresh folder:
 - ``experiment=slope_study`` (11 slopes, one seed, a small budget) with Hydra's basic
   launcher and with ``hydra/launcher=joblib``, wall times and their ratio.
 
-Figures, not assertions: compare ratios within one run, on a machine nothing else is using.
+Each figure comes with the CPU time the processes took, which the rest of the machine's load
+changes far less than their wall time. Figures, not assertions: compare ratios within one
+run, on a machine nothing else is using.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def timed_allibot(folder: Path, args: list[str], source: Path = ROOT) -> float:
-    """Wall time of ``python -m allibot args`` in ``folder``, the package taken from ``source``."""
+@dataclass(frozen=True)
+class Timing:
+    wall_s: float
+    cpu_s: float  # user + system of the process and its children: what the work cost, whatever else runs
+
+    def __str__(self) -> str:
+        return f"{self.wall_s:7.1f} s wall, {self.cpu_s:6.1f} s CPU ({self.cpu_s / self.wall_s:4.0%} of a core)"
+
+
+def median(timings: list[Timing]) -> Timing:
+    """The run of median wall time."""
+    return sorted(timings, key=lambda t: t.wall_s)[len(timings) // 2]
+
+
+def children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed_allibot(folder: Path, args: list[str], source: Path = ROOT) -> Timing:
+    """``python -m allibot args`` in ``folder``, the package taken from ``source``."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(source), str(source / "plugins")])}
-    start = time.perf_counter()
+    cpu, start = children_cpu_s(), time.perf_counter()
     subprocess.run([sys.executable, "-m", "allibot", *args], cwd=folder, check=True, capture_output=True, env=env)
-    return time.perf_counter() - start
+    return Timing(time.perf_counter() - start, children_cpu_s() - cpu)
 
 
-def default_optimization(workers: int | None, source: Path = ROOT) -> float:
+def default_optimization(workers: int | None, source: Path = ROOT) -> Timing:
     with tempfile.TemporaryDirectory() as folder:
         return timed_allibot(Path(folder), [] if workers is None else [f"optimizer.workers={workers}"], source)
 
 
-def sweep(launcher: list[str], budget: int) -> float:
+def sweep(launcher: list[str], budget: int) -> Timing:
     args = [
         "-m",
         "experiment=slope_study",
@@ -59,25 +82,32 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--before", type=Path, help="another checkout whose default optimization to time too")
     parser.add_argument("--skip-sweep", action="store_true", help="only the default optimization")
+    parser.add_argument("--rounds", type=int, default=1, help="default optimizations of each kind, interleaved")
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores")
     print("default optimization (python -m allibot: K_E 15, 3 repeats, MuJoCo), launch to exit")
-    before = default_optimization(None, args.before.resolve()) if args.before else None
-    one = default_optimization(1)
-    two = default_optimization(2)
+    rounds: dict[str, list[Timing]] = {"before": [], "one": [], "two": []}
+    for _ in range(args.rounds):  # interleaved, so that a burst of load elsewhere hits each alike
+        if args.before:
+            rounds["before"].append(default_optimization(None, args.before.resolve()))
+        rounds["one"].append(default_optimization(1))
+        rounds["two"].append(default_optimization(2))
+    before, one, two = (median(rounds[k]) if rounds[k] else None for k in ("before", "one", "two"))
+    if args.rounds > 1:
+        print(f"  (medians of {args.rounds} interleaved rounds)")
     if before is not None:
-        print(f"  before ({args.before}): {before:7.1f} s")
-    print(f"  workers=1            : {one:7.1f} s" + (f"  ({one / before:.2f} of before)" if before else ""))
-    print(f"  workers=2            : {two:7.1f} s" + (f"  ({two / before:.2f} of before)" if before else ""))
-    print(f"  workers 1 / 2        : {one / two:7.2f}x")
+        print(f"  before ({args.before}): {before}")
+    for name, run in (("workers=1", one), ("workers=2", two)):
+        print(f"  {name:21s}: {run}" + (f"; {run.wall_s / before.wall_s:.2f} of before's wall" if before else ""))
+    print(f"  workers 1 / 2        : {one.wall_s / two.wall_s:7.2f}x")
     if args.skip_sweep:
         return
     basic = sweep([], args.budget)
     parallel = sweep(["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"], args.budget)
     print(f"slope study, 11 jobs, K_E={args.budget}, 1 repeat")
-    print(f"  basic launcher       : {basic:7.1f} s")
-    print(f"  joblib ({args.jobs} jobs)      : {parallel:7.1f} s")
-    print(f"  speed-up             : {basic / parallel:7.2f}x")
+    print(f"  basic launcher       : {basic}")
+    print(f"  joblib ({args.jobs} jobs)      : {parallel}")
+    print(f"  speed-up             : {basic.wall_s / parallel.wall_s:7.2f}x")
 
 
 if __name__ == "__main__":
