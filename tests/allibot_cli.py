@@ -21,6 +21,9 @@ TINY = [
     "optimizer.confirm_repeats=1",
     "task.goal_distance_m=0.3",
 ]
+# Targets of ``crash``: where a run is killed or interrupted.
+EVALUATE = "allibot.experiment:Experiment.evaluate_point"  # 1st call: the baseline, then one per trial
+CLOSE_CHILD = "allibot.tracking.mlflow_tracker:MlflowTracker.finish_child"
 HEADER_KEYS = ("mode", "backend", "terrain", "slope_deg", "gait", "seed")  # docs/results.md: every result.json
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from allibot.errors import ConfigError
 from allibot.optim.prior import load_prior
-from tests.allibot_cli import assert_refused_in_one_line
+from tests.allibot_cli import EVALUATE, TINY, allibot, assert_refused_in_one_line, crash, mlflow_runs, read_record
 from tests.synthetic_prior import (
     BASELINE,
     SPACE,
@@ -124,3 +124,43 @@ def test_bad_prior_input_is_one_line_before_anything_starts(tmp_path, override, 
 def test_a_prior_of_another_search_space_is_refused_on_the_command_line(tmp_path):
     record = write_record(tmp_path / "other", prior_points(ROBOT, 4))  # a, b: not the trot's A_K, A_B, T
     assert_refused_in_one_line(tmp_path, f"optimizer.prior={record}", "optimizer.prior")
+
+
+def test_an_optimization_with_a_prior_names_it_links_it_and_resumes_with_it(tmp_path):
+    """End to end on MuJoCo: a short optimization is the prior of the next; killed mid-run, it resumes."""
+    prior_dir, run_dir = tmp_path / "sim", tmp_path / "robot"
+    out = allibot(*TINY, f"hydra.run.dir={prior_dir}", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    earlier = read_record(prior_dir)
+    measured = 1 + sum(t["status"] == "completed" for t in earlier["trials"]) + 1  # baseline, trials, confirmation
+    args = [*TINY, "optimizer.max_evaluations=3", f"optimizer.prior={prior_dir.relative_to(tmp_path)}"]
+    out = crash(EVALUATE, 3, "kill", *args, f"hydra.run.dir={run_dir}", cwd=tmp_path)  # baseline, trial 1, then 2
+    assert out.returncode != 0
+    out = allibot(f"resume={run_dir}", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    record = read_record(run_dir)
+    prior = record["prior"]
+    (source,) = prior["sources"]
+    assert source["run_dir"] == str(prior_dir.resolve()) and source["mlflow_run_id"] == earlier["mlflow_run_id"]
+    assert source["points"] == prior["points"] == measured
+    gp_trials = [t for t in record["trials"] if t["status"] == "completed"]
+    assert [t["generator"] for t in gp_trials] == ["GP"] * 3  # optimizer.prior_seed_points=0: the GP at once
+    assert set(prior["weights"]) == {str(t["index"]) for t in gp_trials}
+    assert prior["weight"] == prior["weights"][str(gp_trials[-1]["index"])]
+    assert "prior: 1 run(s) (mujoco rough +0)" in out.stdout + out.stderr
+    parents, _ = mlflow_runs(tmp_path, record["mlflow_run_id"])
+    (parent,) = [p for p in parents if p.info.run_id == record["mlflow_run_id"]]
+    assert parent.data.tags["prior_runs"] == earlier["mlflow_run_id"]
+    assert parent.data.metrics["prior_weight"] == pytest.approx(prior["weight"])
+
+
+def test_a_prior_is_found_by_its_mlflow_run_id(tmp_path):
+    prior_dir = tmp_path / "sim"
+    assert allibot(*TINY, f"hydra.run.dir={prior_dir}", cwd=tmp_path).returncode == 0
+    run_id = read_record(prior_dir)["mlflow_run_id"]
+    out = allibot(
+        *TINY, "optimizer.max_evaluations=1", f"optimizer.prior={run_id}", "hydra.run.dir=next", cwd=tmp_path
+    )
+    assert out.returncode == 0, out.stderr
+    (source,) = read_record(tmp_path / "next")["prior"]["sources"]
+    assert source["mlflow_run_id"] == run_id and source["run_dir"] == str(prior_dir.resolve())

@@ -17,7 +17,16 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 from allibot.config.schema import ACQUISITIONS, OptimizerConfig
-from tests.allibot_cli import allibot, crash, mlflow_runs, read_record, start, wait_for_record
+from tests.allibot_cli import (
+    CLOSE_CHILD,
+    EVALUATE,
+    allibot,
+    crash,
+    mlflow_runs,
+    read_record,
+    start,
+    wait_for_record,
+)
 
 K_E, K_S, CONFIRM = 5, 2, 2
 SHORT = [
@@ -27,8 +36,6 @@ SHORT = [
     "optimizer.repeats=1",
     "task.goal_distance_m=0.3",
 ]
-EVALUATE = "allibot.experiment:Experiment.evaluate_point"  # 1st call: the baseline, then one per trial
-CLOSE_CHILD = "allibot.tracking.mlflow_tracker:MlflowTracker.finish_child"
 CLOSE_PARENT = "allibot.tracking.mlflow_tracker:MlflowTracker.finish_parent"
 RESUME_HINT = "resume with: python -m allibot resume="
 

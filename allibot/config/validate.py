@@ -117,7 +117,7 @@ def _validate_optimizer(opt: DictConfig) -> None:
     _require(opt.max_evaluations >= 1, f"optimizer.max_evaluations: {opt.max_evaluations} must be >= 1")
     _require(opt.seed_points >= 1, f"optimizer.seed_points: {opt.seed_points} must be >= 1")
     _require(
-        opt.seed_points <= opt.max_evaluations,
+        opt.seed_points <= opt.max_evaluations or opt.prior is not None,  # with a prior, prior_seed_points
         f"optimizer.seed_points: {opt.seed_points} exceeds optimizer.max_evaluations "
         f"({opt.max_evaluations}); K_S must be <= K_E",
     )

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ax.api.client import Client
 from ax.api.configs import RangeParameterConfig
+from ax.exceptions.core import UnsupportedError
 from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
@@ -135,10 +136,13 @@ class AxLoop:
 
     def best_model(self) -> ModelBest | None:
         """The sampled point the GP predicts best, with its prediction; None without a model
-        (the comparison strategies)."""
+        (the comparison strategies, or a single trial: its model cannot be cross-validated)."""
         if self.opt.strategy != "bo":
             return None
-        params, prediction, index, _ = self.client.get_best_parameterization(use_model_predictions=True)
+        try:
+            params, prediction, index, _ = self.client.get_best_parameterization(use_model_predictions=True)
+        except UnsupportedError:  # a GP trial but fewer than two trials to cross-validate its model on
+            return None
         mean, sem = prediction.get(OBJECTIVE, (None, None))
         return ModelBest(int(index), self.tuned(params), _finite(mean), _finite(sem))
 
