@@ -40,9 +40,9 @@ class Timing:
         return f"{self.wall_s:7.1f} s wall, {self.cpu_s:6.1f} s CPU ({self.cpu_s / self.wall_s:4.0%} of a core)"
 
 
-def median(timings: list[Timing]) -> Timing:
-    """The run of median wall time."""
-    return sorted(timings, key=lambda t: t.wall_s)[len(timings) // 2]
+def fastest(timings: list[Timing]) -> Timing:
+    """The least disturbed run: others' load only ever adds time."""
+    return min(timings, key=lambda t: t.wall_s)
 
 
 def children_cpu_s() -> float:
@@ -82,7 +82,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--before", type=Path, help="another checkout whose default optimization to time too")
     parser.add_argument("--skip-sweep", action="store_true", help="only the default optimization")
-    parser.add_argument("--rounds", type=int, default=1, help="default optimizations of each kind, interleaved")
+    parser.add_argument("--rounds", type=int, default=1, help="runs of each kind, interleaved; the fastest counts")
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores")
     print("default optimization (python -m allibot: K_E 15, 3 repeats, MuJoCo), launch to exit")
@@ -92,9 +92,10 @@ def main() -> None:
             rounds["before"].append(default_optimization(None, args.before.resolve()))
         rounds["one"].append(default_optimization(1))
         rounds["two"].append(default_optimization(2))
-    before, one, two = (median(rounds[k]) if rounds[k] else None for k in ("before", "one", "two"))
+    before, one, two = (fastest(rounds[k]) if rounds[k] else None for k in ("before", "one", "two"))
     if args.rounds > 1:
-        print(f"  (medians of {args.rounds} interleaved rounds)")
+        walls = "; ".join(f"{k} " + ", ".join(f"{t.wall_s:.1f}" for t in v) for k, v in rounds.items() if v)
+        print(f"  fastest of {args.rounds} interleaved rounds (wall s: {walls})")
     if before is not None:
         print(f"  before ({args.before}): {before}")
     for name, run in (("workers=1", one), ("workers=2", two)):
