@@ -28,7 +28,7 @@ from allibot.clock import SharedClock
 from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import Decoder, Message, Nack, Type
-from tests.allibot_cli import ROOT, allibot, read_record, start
+from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start
 from tests.emulator_process import backend_overrides, emulator_process, truth
 
 GOAL = 0.4
@@ -99,6 +99,29 @@ def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(em
     assert len(runs) == 5 + 1
     for camera, true_run in zip(measured, runs, strict=True):
         assert_reached_at_the_true_speed(camera, true_run)
+
+
+def test_an_emulated_robot_optimization_starts_from_a_simulated_prior_and_links_it(emulator, tmp_path):
+    """Sim first, then the robot over serial and camera with the simulation as its prior."""
+    short = [f"task.goal_distance_m={GOAL}", "optimizer.repeats=1", "optimizer.confirm_repeats=1"]
+    sim = tmp_path / "sim"
+    out = allibot(*short, "optimizer.max_evaluations=3", f"hydra.run.dir={sim}", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    out = allibot(
+        *robot_args(emulator, tmp_path, *short, "optimizer.max_evaluations=2", f"optimizer.prior={sim}"),
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    record, prior_record = read_record(tmp_path / "run"), read_record(sim)
+    assert record["backend"] == "robot" and [t["generator"] for t in record["trials"]] == ["GP", "GP"]
+    (source,) = record["prior"]["sources"]
+    assert source["backend"] == "mujoco" and source["mlflow_run_id"] == prior_record["mlflow_run_id"]
+    assert source["points"] == 1 + 3 + 1  # the simulation's baseline, trials and confirmation
+    assert set(record["prior"]["weights"]) == {str(t["index"]) for t in record["trials"]}
+    parents, _ = mlflow_runs(tmp_path)
+    (parent,) = [p for p in parents if p.info.run_id == record["mlflow_run_id"]]
+    assert parent.data.tags["prior_runs"] == prior_record["mlflow_run_id"]
+    assert parent.data.metrics["prior_weight"] == pytest.approx(record["prior"]["weight"])
 
 
 @pytest.mark.parametrize(
