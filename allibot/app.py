@@ -64,6 +64,9 @@ def run(cfg: DictConfig) -> float | None:
 
 
 def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
+    from allibot.cores import limit_torch_threads
+
+    limit_torch_threads()  # before Ax brings torch in: the GP fits are small (allibot/cores.py)
     if cfg.mode == "evaluate":
         from allibot.evaluate import run_evaluate
 

@@ -2,14 +2,15 @@
 
 A run uses its cores twice: ``optimizer.workers`` episodes at once, and torch's threads in
 the GP fits. Two joblib jobs on two cores that each took both would oversubscribe them;
-each job takes ``cores / jobs`` episode workers instead. Torch needs nothing from us there:
-joblib's loky workers start with ``OMP_NUM_THREADS`` (and MKL's, OpenBLAS's) at
-``cores // n_jobs`` already. Ray and Slurm give a job its own CPUs, which its CPU affinity says.
+each job takes ``cores / jobs`` episode workers instead (joblib's loky workers also start
+with ``OMP_NUM_THREADS`` at ``cores // n_jobs``). The GP fits take one thread in every run
+(``limit_torch_threads``). Ray and Slurm give a job its own CPUs, which its CPU affinity says.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
 
 def machine_cores() -> int:
@@ -36,3 +37,17 @@ def parallel_jobs() -> int:
 def cores_per_job() -> int:
     """This job's share of the machine's cores (at least one)."""
     return max(1, machine_cores() // parallel_jobs())
+
+
+def limit_torch_threads() -> None:
+    """One torch thread for the GP fits, unless ``OMP_NUM_THREADS`` says otherwise.
+
+    They fit tens of points: a second thread buys nothing there, and on a machine whose other
+    core is busy it costs a great deal, each fit waiting at every barrier for the thread the
+    other process holds up (16 points, 3-D: 0.07 s on one thread, 1.3 s on two beside a busy
+    process; two threads only win from about 300 points). Set before torch is imported, or on
+    it when a launcher's worker already has it."""
+    threads = int(os.environ.setdefault("OMP_NUM_THREADS", "1"))
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(threads)
