@@ -73,6 +73,7 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
         # the control loop reads these every tick (mj_resetData keeps the buffers in place).
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._site_xpos, self._xmat, self._xpos = self.data.site_xpos, self.data.xmat, self.data.xpos
+        self._warnings = self.data.warning.number  # how often each warning fired (a view too)
 
     def _reset(self, rng: np.random.Generator) -> Observation:
         mujoco.mj_resetData(self.model, self.data)
@@ -112,7 +113,7 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
 
     def _diverged(self) -> bool:
         """MuJoCo resets a diverged state by itself (and warns): count that as a blow-up too."""
-        return bool(self.data.warning.number[DIVERGENCE_WARNINGS].any())
+        return bool(self._warnings[DIVERGENCE_WARNINGS].any())
 
     def _observe(self) -> Observation:
         finite = bool(np.isfinite(self._qpos).all() and np.isfinite(self._qvel).all() and not self._diverged())
