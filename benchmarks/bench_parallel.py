@@ -76,31 +76,36 @@ def sweep(launcher: list[str], budget: int) -> Timing:
         return timed_allibot(Path(folder), args)
 
 
+def report_default(rounds_wanted: int, before_checkout: Path | None) -> None:
+    print("default optimization (python -m allibot: K_E 15, 3 repeats, MuJoCo), launch to exit")
+    rounds: dict[str, list[Timing]] = {"before": [], "one": [], "two": []}
+    for _ in range(rounds_wanted):  # interleaved, so that a burst of load elsewhere hits each alike
+        if before_checkout:
+            rounds["before"].append(default_optimization(None, before_checkout.resolve()))
+        rounds["one"].append(default_optimization(1))
+        rounds["two"].append(default_optimization(2))
+    before, one, two = (fastest(rounds[k]) if rounds[k] else None for k in ("before", "one", "two"))
+    if rounds_wanted > 1:
+        walls = "; ".join(f"{k} " + ", ".join(f"{t.wall_s:.1f}" for t in v) for k, v in rounds.items() if v)
+        print(f"  fastest of {rounds_wanted} interleaved rounds (wall s: {walls})")
+    if before is not None:
+        print(f"  before ({before_checkout}): {before}")
+    for name, run in (("workers=1", one), ("workers=2", two)):
+        print(f"  {name:21s}: {run}" + (f"; {run.wall_s / before.wall_s:.2f} of before's wall" if before else ""))
+    print(f"  workers 1 / 2        : {one.wall_s / two.wall_s:7.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=4)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--before", type=Path, help="another checkout whose default optimization to time too")
     parser.add_argument("--skip-sweep", action="store_true", help="only the default optimization")
-    parser.add_argument("--rounds", type=int, default=1, help="runs of each kind, interleaved; the fastest counts")
+    parser.add_argument("--rounds", type=int, default=1, help="runs of each kind, interleaved (0: none)")
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores")
-    print("default optimization (python -m allibot: K_E 15, 3 repeats, MuJoCo), launch to exit")
-    rounds: dict[str, list[Timing]] = {"before": [], "one": [], "two": []}
-    for _ in range(args.rounds):  # interleaved, so that a burst of load elsewhere hits each alike
-        if args.before:
-            rounds["before"].append(default_optimization(None, args.before.resolve()))
-        rounds["one"].append(default_optimization(1))
-        rounds["two"].append(default_optimization(2))
-    before, one, two = (fastest(rounds[k]) if rounds[k] else None for k in ("before", "one", "two"))
-    if args.rounds > 1:
-        walls = "; ".join(f"{k} " + ", ".join(f"{t.wall_s:.1f}" for t in v) for k, v in rounds.items() if v)
-        print(f"  fastest of {args.rounds} interleaved rounds (wall s: {walls})")
-    if before is not None:
-        print(f"  before ({args.before}): {before}")
-    for name, run in (("workers=1", one), ("workers=2", two)):
-        print(f"  {name:21s}: {run}" + (f"; {run.wall_s / before.wall_s:.2f} of before's wall" if before else ""))
-    print(f"  workers 1 / 2        : {one.wall_s / two.wall_s:7.2f}x")
+    if args.rounds:
+        report_default(args.rounds, args.before)
     if args.skip_sweep:
         return
     basic = sweep([], args.budget)
