@@ -118,6 +118,23 @@ def exit_now(code: int | str | None) -> NoReturn:
     os._exit(code or 0)
 
 
+def leave_without_teardown() -> None:
+    """In a launcher's worker process (joblib's loky), which its launcher ends on its own: at its
+    exit, the other exit handlers run, then ``os._exit``, as ``exit_now`` does; the launcher
+    waits for its workers to end, 2 s or more each with torch loaded. Registered again after
+    every job so that it stays the last handler registered, which runs first."""
+    atexit.unregister(_run_exit_handlers_and_leave)
+    atexit.register(_run_exit_handlers_and_leave)
+
+
+def _run_exit_handlers_and_leave() -> None:
+    atexit.unregister(_run_exit_handlers_and_leave)
+    atexit._run_exitfuncs()  # every other handler, once: this one ran first
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
 def resume_in_place(args: list[str]) -> list[str]:
     """A resumed run logs into its own folder (``allibot.log``), without a new, empty run dir
     and without overwriting the ``.hydra/`` record of the command that started it."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import multiprocessing
 import sys
 import time
 from pathlib import Path
@@ -54,6 +55,11 @@ class SweepCallback(Callback):
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
         """One progress line per finished job (in the job's own process, which a launcher may run anywhere)."""
         from allibot.progress import format_done, stamped
+
+        if multiprocessing.parent_process() is not None and "Joblib" in str(config.hydra.launcher.get("_target_")):
+            from allibot.app import leave_without_teardown
+
+            leave_without_teardown()  # a joblib worker: the sweep ends when its workers have
 
         sweep_dir = Path(config.hydra.sweep.dir)
         multirun = sweep_dir / MULTIRUN_FILE
