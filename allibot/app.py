@@ -32,7 +32,7 @@ from allibot.errors import (
     describe,
     exit_with,
 )
-from allibot.optim.prior import prior_of
+from allibot.priors import prior_of
 from allibot.results import LOG_FILE
 
 register_configs()  # also where a launcher unpickles the task in another process (Ray)

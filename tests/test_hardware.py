@@ -113,11 +113,11 @@ def test_an_emulated_robot_optimization_starts_from_a_simulated_prior_and_links_
     )
     assert out.returncode == 0, out.stderr[-3000:]
     record, prior_record = read_record(tmp_path / "run"), read_record(sim)
-    assert record["backend"] == "robot" and [t["generator"] for t in record["trials"]] == ["GP", "GP"]
+    assert record["backend"] == "robot" and [t["generator"] for t in record["trials"]] == ["Sobol", "GP"]
     (source,) = record["prior"]["sources"]
     assert source["backend"] == "mujoco" and source["mlflow_run_id"] == prior_record["mlflow_run_id"]
     assert source["points"] == 1 + 3 + 1  # the simulation's baseline, trials and confirmation
-    assert set(record["prior"]["weights"]) == {str(t["index"]) for t in record["trials"]}
+    assert set(record["prior"]["weights"]) == {str(record["trials"][1]["index"])}
     parents, _ = mlflow_runs(tmp_path)
     (parent,) = [p for p in parents if p.info.run_id == record["mlflow_run_id"]]
     assert parent.data.tags["prior_runs"] == prior_record["mlflow_run_id"]

@@ -1,8 +1,9 @@
 """No module imports from a layer above it: the folder layout is the architecture.
 
-Errors, the record and the log routing are the bottom, the clock on them; the robot description, physics,
-gaits, the serial link and vision sit on them; the backends on those; then the config
-and the episode; the experiment and tracking; the optimizer; the tools; the app.
+Errors, the record, the log routing and the core count are the bottom, the clock on them;
+the robot description, physics, gaits, the serial link and vision sit on them; the backends
+on those; then the config and the episode; the experiment and tracking; the prior runs; the
+optimizer; the tools; the app.
 """
 
 from __future__ import annotations
@@ -13,13 +14,14 @@ from pathlib import Path
 import allibot
 
 LAYERS = [
-    {"errors", "results", "logs", "progress"},
+    {"errors", "results", "logs", "progress", "cores"},
     {"clock"},  # the emulated robot's clock file: its errors are ConfigErrors
     {"robot", "physics", "gait", "hardware", "vision"},
     {"control"},
     {"backends"},
     {"config", "episode"},
     {"experiment", "tracking"},
+    {"priors"},  # earlier runs' records as a prior: read before Ax is imported (the command line's check)
     {"optim"},
     {"evaluate", "report", "calibrate", "emulator", "sync", "sim2real"},
     {"app"},

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 
 from allibot.errors import ConfigError
-from allibot.optim.prior import load_prior
+from allibot.priors import load_prior
 from tests.allibot_cli import EVALUATE, TINY, allibot, assert_refused_in_one_line, crash, mlflow_runs, read_record
 from tests.synthetic_prior import (
     BASELINE,
@@ -38,31 +38,31 @@ def evaluations_to_target(loop: Loop, budget: int = 12) -> int:
 def test_a_prior_that_matches_the_robot_finds_its_optimum_in_fewer_evaluations_than_none(tmp_path):
     prior = load_prior(str(write_record(tmp_path / "sim", prior_points(ROBOT))), "trot", SPACE)
     assert prior is not None and len(prior.y) == 32
-    with_prior = Loop(prior, seed_points=0)
+    with_prior = Loop(prior, seed_points=1)
     informed = evaluations_to_target(with_prior)
     cold = evaluations_to_target(Loop(None, seed_points=3))
-    assert distance(with_prior.points[0], ROBOT_PEAK) < 0.1  # the very first trial goes where the prior says
-    assert informed == 1
+    assert distance(with_prior.points[1], ROBOT_PEAK) < 0.1  # the first GP trial goes where the prior says
+    assert informed == 2 and with_prior.weight() > 0.5
     assert cold >= 4 and informed < cold
 
 
-def test_a_misleading_prior_is_dropped_once_the_robot_contradicts_it(tmp_path):
-    """The prior's peak is a corner where the robot is at its floor speed: after the robot has measured
-    that, the GP gives the prior almost no weight and looks elsewhere."""
+def test_a_misleading_prior_is_set_aside_once_the_robot_contradicts_it(tmp_path):
+    """The prior's peak is a corner where the robot is at its floor speed: once the robot has measured
+    that, the GP gives the prior (almost) no weight and its points keep away from that corner."""
     wrong_peak = (0.15, 0.85)
     prior = load_prior(str(write_record(tmp_path / "sim", prior_points(bump(wrong_peak)))), "trot", SPACE)
-    loop = Loop(prior, seed_points=0)
+    loop = Loop(prior, seed_points=1)
     loop.attach(BASELINE, ROBOT(BASELINE))
-    first, first_speed = loop.step(ROBOT)
-    assert distance(first, wrong_peak) < 0.1 and first_speed < 2.1  # trusted, once: the robot is slow there
-    later = [loop.step(ROBOT)[0] for _ in range(4)]
-    assert abs(loop.weight()) < 0.3  # from 1 (its prior) to about nothing
-    assert all(distance(p, wrong_peak) > 0.3 for p in later), later
+    there = {"a": wrong_peak[0], "b": wrong_peak[1]}
+    loop.attach(there, ROBOT(there))  # slow: 2.0 cm/s where the prior expects its best
+    later = [loop.step(ROBOT)[0] for _ in range(5)]  # a Sobol point, then the GP
+    assert abs(loop.weight()) < 0.3  # from 1 (its prior) to about nothing, or the cold GP chosen (0)
+    assert all(distance(p, wrong_peak) > 0.3 for p in later[1:]), later
 
 
 def test_a_misleading_prior_costs_the_cold_start_at_most_two_evaluations(tmp_path):
     wrong = load_prior(str(write_record(tmp_path / "sim", prior_points(bump((0.15, 0.85))))), "trot", SPACE)
-    misled = evaluations_to_target(Loop(wrong, seed_points=0))
+    misled = evaluations_to_target(Loop(wrong, seed_points=1))
     cold = evaluations_to_target(Loop(None, seed_points=3))
     assert misled <= cold + 2, (misled, cold)
 
@@ -143,9 +143,10 @@ def test_an_optimization_with_a_prior_names_it_links_it_and_resumes_with_it(tmp_
     (source,) = prior["sources"]
     assert source["run_dir"] == str(prior_dir.resolve()) and source["mlflow_run_id"] == earlier["mlflow_run_id"]
     assert source["points"] == prior["points"] == measured
-    gp_trials = [t for t in record["trials"] if t["status"] == "completed"]
-    assert [t["generator"] for t in gp_trials] == ["GP"] * 3  # optimizer.prior_seed_points=0: the GP at once
-    assert set(prior["weights"]) == {str(t["index"]) for t in gp_trials}
+    gp_trials = [t for t in record["trials"] if t["status"] == "completed"]  # and the Sobol point
+    assert [t["generator"] for t in gp_trials] == ["Sobol", "GP", "GP"]  # optimizer.prior_seed_points=1
+    chosen_by_gp = {str(t["index"]) for t in record["trials"] if t["generator"] == "GP"}  # the abandoned one too
+    assert set(prior["weights"]) == chosen_by_gp and len(chosen_by_gp) == 3
     assert prior["weight"] == prior["weights"][str(gp_trials[-1]["index"])]
     assert "prior: 1 run(s) (mujoco rough +0)" in out.stdout + out.stderr
     parents, _ = mlflow_runs(tmp_path, record["mlflow_run_id"])

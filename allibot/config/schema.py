@@ -123,7 +123,9 @@ class OptimizerConfig:
     # Earlier optimizations (run dirs or MLflow run ids, one or a list) whose points inform the GP:
     # its mean is their landscape, weighted by what this run's points say (docs/optimizer.md).
     prior: Any = None
-    prior_seed_points: int = 0  # K_S with a prior: it already says where to look, so the GP starts at once
+    # K_S with a prior: it says where to look; one Sobol point gives the choice between the
+    # prior's GP and a cold one (leave-one-out) a second point to go on.
+    prior_seed_points: int = 1
 
 
 # The option names the optimizer implements (allibot/optim/strategy.py maps each to its code).

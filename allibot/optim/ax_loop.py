@@ -15,9 +15,9 @@ from omegaconf import DictConfig
 
 from allibot.logs import adopt_library_loggers
 from allibot.optim.ax_private import fitted_model, set_acquisition_options
-from allibot.optim.prior import PriorPoints
 from allibot.optim.prior_gp import prior_weight
 from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
+from allibot.priors import PriorPoints
 from allibot.results import FAILED_SPEED_CM_S, ModelBest, OptimizationResult, PointSummary, TrialStatus
 
 OBJECTIVE = "speed_cm_s"
@@ -66,6 +66,7 @@ class AxLoop:
         )
         self.client.set_generation_strategy(self.strategy)
         self.names = list(space)
+        self.prior = prior
         self.costs: list[list[float]] = []  # [*tuned params, seconds] of each measured point, for EI per second
 
     def observation(self, mean: float, sem: float | None) -> tuple[float, float] | float:
@@ -92,9 +93,10 @@ class AxLoop:
         return index, {k: float(v) for k, v in params.items()}, self.strategy.current_node_name
 
     def prior_weight(self) -> float | None:
-        """The weight the GP last gave the prior's landscape (None before a GP trial, or without a prior)."""
-        model = fitted_model(self.strategy, GP_NODE) if self.opt.strategy == "bo" else None
-        return None if model is None else prior_weight(model)
+        """The weight the GP last gave the prior's landscape: 0 when the cold GP was chosen over
+        the prior's (``strategy.gp_node``); None without a prior or before the first GP trial."""
+        model = fitted_model(self.strategy, GP_NODE) if self.prior is not None else None
+        return None if model is None else prior_weight(model) or 0.0
 
     def tell(self, index: int, point: PointSummary, generator: str = "") -> None:
         """A measured point, or a failed one: a failed seed point is replaced (Ax ``FAILED``, so

@@ -24,8 +24,8 @@ from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, desc
 from allibot.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.interrupts import DeferredInterrupts
-from allibot.optim.prior import absolute_sources, describe_prior, prior_of
 from allibot.optim.record import RunRecord
+from allibot.priors import absolute_sources, describe_prior, prior_of
 from allibot.progress import Progress, format_params, format_speed
 from allibot.results import (
     CONFIG_FILE,

@@ -10,6 +10,7 @@ from ax.generation_strategy.transition_criterion import MinTrials
 from ax.generators.torch.botorch_modular.kernels import ScaleMaternKernel
 from ax.generators.torch.botorch_modular.surrogate import ModelConfig, SurrogateSpec
 from ax.storage.botorch_modular_registry import register_acquisition_function, register_model
+from ax.utils.stats.model_fit_stats import LOG_LIKELIHOOD
 from botorch.acquisition import (
     LogExpectedImprovement,
     ProbabilityOfImprovement,
@@ -21,8 +22,8 @@ from botorch.models import SingleTaskGP
 from allibot.config.schema import ACQUISITIONS, STRATEGIES
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 from allibot.optim.kernel import kernel_options
-from allibot.optim.prior import PriorPoints
 from allibot.optim.prior_gp import PriorGP
+from allibot.priors import PriorPoints
 from allibot.results import GP_GENERATOR, SOBOL_GENERATOR
 
 ACQUISITION_CLASSES = {
@@ -85,24 +86,31 @@ def gp_node(
     ``bounds``, [low, high] per parameter) its mean is the prior's landscape
     (``allibot.optim.prior_gp``)."""
     options = kernel_options(dims, priors)
-    model_class, model_options = SingleTaskGP, {}
-    if prior is not None:
-        model_class = PriorGP
-        # Plain lists: Ax saves the generator's options with the experiment (JSON).
-        model_options = {
-            "prior_x": [list(x) for x in prior.x],
-            "prior_y": list(prior.y),
-            "bounds": [[b[0] for b in bounds], [b[1] for b in bounds]],
-        }
-    model = ModelConfig(
-        botorch_model_class=model_class,
-        model_options=model_options,
+    cold = ModelConfig(
+        botorch_model_class=SingleTaskGP,
         covar_module_class=ScaleMaternKernel,
         covar_module_options=options,
-        name="matern52" if prior is None else "matern52+prior",
+        name="matern52",
     )
+    spec = SurrogateSpec(model_configs=[cold])
+    if prior is not None:
+        informed = ModelConfig(
+            botorch_model_class=PriorGP,
+            # Plain lists: Ax saves the generator's options with the experiment (JSON).
+            model_options={
+                "prior_x": [list(x) for x in prior.x],
+                "prior_y": list(prior.y),
+                "bounds": [[low for low, _ in bounds], [high for _, high in bounds]],
+            },
+            covar_module_class=ScaleMaternKernel,
+            covar_module_options=options,
+            name="matern52+prior",
+        )
+        # Before every GP trial Ax fits both and keeps the one whose leave-one-out predictions
+        # of this robot's points are the more likely: a prior they contradict is set aside.
+        spec = SurrogateSpec(model_configs=[informed, cold], eval_criterion=LOG_LIKELIHOOD, num_folds=None)
     kwargs = {
-        "surrogate_spec": SurrogateSpec(model_configs=[model]),
+        "surrogate_spec": spec,
         "botorch_acqf_class": ACQUISITION_CLASSES[acquisition],
     }
     if acquisition in PLUS_ACQUISITIONS:
