@@ -9,8 +9,9 @@ without a prior) by marginal likelihood at every GP trial, so the residual betwe
 robot and the prior is a GP of its own (the "sim + error" model of Marco et al. 2017,
 with the simulator's part known). ``w`` has a Normal(1, 1) prior: with a single robot
 point the prior's shape is trusted as it is; when the robot's points contradict it,
-``w`` falls towards 0 and the model is the cold start's GP with a constant mean.
-Why this model and not a multi-task GP: docs/optimizer.md, "Starting from a prior".
+``w`` falls towards 0. ``strategy.gp_node`` also offers Ax the cold start's GP and keeps
+whichever predicts the robot's points better (leave-one-out).
+Why this model and not a multi-task GP: docs/transfer.md.
 """
 
 from __future__ import annotations

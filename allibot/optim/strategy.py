@@ -82,9 +82,9 @@ def gp_node(
     prior: PriorPoints | None = None,
     bounds: list[list[float]] | None = None,
 ) -> GenerationNode:
-    """bayesopt's GP (``allibot.optim.kernel``); with ``prior`` (and the search space's
-    ``bounds``, [low, high] per parameter) its mean is the prior's landscape
-    (``allibot.optim.prior_gp``)."""
+    """bayesopt's GP (``allibot.optim.kernel``). With ``prior`` (and the search space's
+    ``bounds``, [low, high] per parameter) also the GP whose mean is the prior's landscape
+    (``allibot.optim.prior_gp``); Ax keeps, before every trial, the better of the two."""
     options = kernel_options(dims, priors)
     cold = ModelConfig(
         botorch_model_class=SingleTaskGP,
