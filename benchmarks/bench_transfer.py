@@ -21,6 +21,9 @@ optimization of ``--evaluations`` (K_E) per arm, through ``run_optimize`` as the
   (``--misleading``, default the slippery floor).
 
 The priors and the calibration are made once per task (seed 0) and shared by every seed.
+Each seed's figures are kept in benchmarks/out/transfer_<task>@<robot>.json, and the table
+is over every seed there: ``--first-seed 5 --seeds 5`` adds seeds 5-9 to an earlier run's
+0-4 (delete the file to start over).
 Printed per task and arm: robot evaluations until the best observed point's true value is
 within 95 % of the stand-in's optimum (median and quartiles; a run that never gets there
 counts as K_E + 1, shown ``>K_E``), the true value at K_E = 5, 10, 15 as a % of the
@@ -37,16 +40,27 @@ task) and the sweeps (128 × 3 runs, about 2 min a task, once) add about 10 min.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import statistics
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_peers import SCRATCH, TASKS, Quiet, SimulatorObjective, Task, median_quartiles, quiet, reference  # noqa: E402
+from bench_peers import (  # noqa: E402
+    OUT_DIR,
+    SCRATCH,
+    TASKS,
+    Quiet,
+    SimulatorObjective,
+    Task,
+    median_quartiles,
+    quiet,
+    reference,
+)
 
 from allibot.config import compose_config  # noqa: E402
 from allibot.config.compose import apply_calibration  # noqa: E402
@@ -62,7 +76,6 @@ PRIOR_SEED = 0
 
 @dataclass
 class ArmRun:
-    to_target: int  # robot evaluations until the best observed point is within TARGET of the optimum
     values: list[float]  # true value of the best observed point after each robot evaluation (k = 1..K_E)
     weight: float | None  # the prior weight the GP ended with
     wall_s: float
@@ -153,51 +166,85 @@ def best_observed_values(result: OptimizationResult, truth: SimulatorObjective, 
     return values
 
 
+def results_file(robot_task: Task) -> Path:
+    return OUT_DIR / f"transfer_{robot_task.name}.json"
+
+
+def load_runs(path: Path) -> dict[str, dict[str, dict]]:
+    """arm -> seed (as a string) -> ArmRun fields, from earlier invocations."""
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
 def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
     robot_task = Task(f"{task.name}@{'_'.join(robot).replace('=', '-') or 'nominal'}", [*task.overrides, *robot])
     names = list(task.bounds())
-    print(f"\n{task.name} on the stand-in ({' '.join(robot)}), K_E {args.evaluations}, {args.seeds} seeds")
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    print(
+        f"\n{task.name} on the stand-in ({' '.join(robot)}), K_E {args.evaluations}, "
+        f"seeds {seeds.start}-{seeds.stop - 1}"
+    )
     sweep_best, _ = reference(robot_task, args.reference_points)
     priors = make_priors(task, robot, args)
-    runs: dict[str, list[ArmRun]] = {arm: [] for arm in args.arms}
-    for seed in range(args.seeds):
+    path = results_file(robot_task)
+    saved = load_runs(path)
+    for seed in seeds:
         truth = SimulatorObjective(robot_task.overrides, seed, confirm=3)
         try:
             for arm in args.arms:
                 result, wall = robot_run(task, robot, arm, priors, seed, args)
-                values = best_observed_values(result, truth, names)
-                weight = result.prior.weight if result.prior else None
-                runs[arm].append(ArmRun(0, values, weight, wall))
-                print(f"  seed {seed} {arm:10s} " + " ".join(f"{v:.2f}" for v in values) + f"  ({wall:.0f} s)")
+                run = ArmRun(
+                    best_observed_values(result, truth, names), result.prior.weight if result.prior else None, wall
+                )
+                saved.setdefault(arm, {})[str(seed)] = asdict(run)
+                OUT_DIR.mkdir(exist_ok=True)
+                path.write_text(json.dumps(saved, indent=1))
+                weight = "" if run.weight is None else f", weight {run.weight:.2f}"
+                print(
+                    f"  seed {seed} {arm:10s} "
+                    + " ".join(f"{v:.2f}" for v in run.values)
+                    + f"  ({wall:.0f} s{weight})"
+                )
         finally:
             truth.close()
+    runs = {
+        arm: [ArmRun(**r) for _, r in sorted(saved[arm].items(), key=lambda kv: int(kv[0]))] for arm in args.arms
+    }
+    print_table(task.name, runs, sweep_best, priors.spent, args.evaluations, path)
+
+
+def print_table(
+    name: str, runs: dict[str, list[ArmRun]], sweep_best: float, spent: dict[str, int], budget: int, path: Path
+) -> None:
+    """The table over every seed in ``path`` (this invocation's and earlier ones')."""
     optimum = max([sweep_best, *(v for arm_runs in runs.values() for r in arm_runs for v in r.values)])
-    print(f"\n{task.name}: stand-in optimum {optimum:.3f} cm/s (sweep best {sweep_best:.3f})")
+    counts = {arm: len(arm_runs) for arm, arm_runs in runs.items()}
+    print(
+        f"\n{name}: stand-in optimum {optimum:.3f} cm/s (sweep best {sweep_best:.3f}); "
+        f"seeds per arm {counts} ({path.name})"
+    )
     header = "| arm | evaluations to 95 % (median, q25-q75) | " + " | ".join(
-        f"% at {k}" for k in CHECKPOINTS if k <= args.evaluations
+        f"% at {k}" for k in CHECKPOINTS if k <= budget
     )
     print(header + " | prior weight (median) | wall per run |")
-    print("|---" * (header.count("|") + 1) + "|")
+    print("|---" * (header.count("|") - 1) + "|---|---|")
     for arm, arm_runs in runs.items():
-        spent = priors.spent.get(arm, 0)
+        paid = spent.get(arm, 0)
         counts = []
         for r in arm_runs:
             reached = next((k for k, v in enumerate(r.values, start=1) if v >= TARGET * optimum), None)
-            counts.append(spent + (reached if reached is not None else args.evaluations + 1))
+            counts.append(paid + (reached if reached is not None else budget + 1))
         q50, q25, q75 = median_quartiles(counts)
-        never = args.evaluations + 1 + spent
-        shown = [f">{args.evaluations + spent}" if c >= never else f"{c:g}" for c in (q50, q25, q75)]
-        cells = []
+        never = budget + 1 + paid
+        shown = [f">{budget + paid}" if c >= never else f"{c:g}" for c in (q50, q25, q75)]
+        cells = [f"{shown[0]} ({shown[1]}-{shown[2]})"]
         for k in CHECKPOINTS:
-            if k <= args.evaluations:
-                pct = [100 * r.values[k - 1] / optimum for r in arm_runs]
-                m, lo, hi = median_quartiles(pct)
+            if k <= budget:
+                m, lo, hi = median_quartiles([100 * r.values[k - 1] / optimum for r in arm_runs])
                 cells.append(f"{m:.1f} ({lo:.1f}-{hi:.1f})")
         weights = [r.weight for r in arm_runs if r.weight is not None]
-        weight = f"{statistics.median(weights):.2f}" if weights else "-"
-        wall = statistics.median(r.wall_s for r in arm_runs)
-        label = arm + (f" (+{spent} calibration trials)" if spent else "")
-        cells = [f"{shown[0]} ({shown[1]}-{shown[2]})", *cells, weight, f"{wall:.0f} s"]
+        cells.append(f"{statistics.median(weights):.2f}" if weights else "-")
+        cells.append(f"{statistics.median(r.wall_s for r in arm_runs):.0f} s")
+        label = arm + (f" (+{paid} calibration trials)" if paid else "")
         print(f"| {label} | " + " | ".join(cells) + " |")
 
 
@@ -207,6 +254,7 @@ def main() -> None:
     parser.add_argument("--tasks", default="thesis3d,gait5d")
     parser.add_argument("--arms", default=",".join(ARMS))
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--first-seed", type=int, default=0, help="to add seeds to an earlier invocation's")
     parser.add_argument("--evaluations", type=int, default=15)
     parser.add_argument("--calibration-trials", type=int, default=3)
     parser.add_argument("--misleading", default="terrain=slip", help="the misleading prior's overrides")
