@@ -226,7 +226,7 @@ def print_table(
         f"% at {k}" for k in CHECKPOINTS if k <= budget
     )
     print(header + " | prior weight (median) | wall per run |")
-    print("|---" * (header.count("|") - 1) + "|---|---|")
+    print("|---" * header.count("|") + "|---|---|")
     for arm, arm_runs in runs.items():
         paid = spent.get(arm, 0)
         counts = []
