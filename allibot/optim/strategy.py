@@ -80,7 +80,7 @@ def gp_node(
     incumbent: str = "posterior_mean",
     priors: bool = True,
     prior: PriorPoints | None = None,
-    bounds: list[list[float]] | None = None,
+    bounds: list[tuple[float, float]] | None = None,
 ) -> GenerationNode:
     """bayesopt's GP (``allibot.optim.kernel``). With ``prior`` (and the search space's
     ``bounds``, [low, high] per parameter) also the GP whose mean is the prior's landscape
@@ -139,7 +139,7 @@ def build_strategy(
     incumbent: str = "posterior_mean",
     priors: bool = True,
     prior: PriorPoints | None = None,
-    bounds: list[list[float]] | None = None,
+    bounds: list[tuple[float, float]] | None = None,
 ) -> GenerationStrategy:
     """``strategy``: ``bo`` (Sobol then GP), ``sobol`` or ``random`` (the comparison baselines)."""
     if strategy == "bo":
