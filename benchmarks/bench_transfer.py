@@ -234,8 +234,8 @@ def print_table(
             reached = next((k for k, v in enumerate(r.values, start=1) if v >= TARGET * optimum), None)
             counts.append(paid + (reached if reached is not None else budget + 1))
         q50, q25, q75 = median_quartiles(counts)
-        never = budget + 1 + paid
-        shown = [f">{budget + paid}" if c >= never else f"{c:g}" for c in (q50, q25, q75)]
+        # A quartile between the last evaluation and "never" (K_E + 1) is shown as never too.
+        shown = [f">{budget + paid}" if c > budget + paid else f"{c:g}" for c in (q50, q25, q75)]
         cells = [f"{shown[0]} ({shown[1]}-{shown[2]})"]
         for k in CHECKPOINTS:
             if k <= budget:
