@@ -53,10 +53,12 @@ class AxLoop:
             name=f"allibot-{cfg.gait.name}-{cfg.terrain.name}",
         )
         self.client.configure_optimization(objective=OBJECTIVE)
+        # K_S: with a prior, optimizer.prior_seed_points
+        self.seed_points = int(self.opt.seed_points if prior is None else self.opt.prior_seed_points)
         self.strategy = build_strategy(
             self.opt.strategy,
             self.opt.acquisition,
-            int(self.opt.seed_points if prior is None else self.opt.prior_seed_points),
+            self.seed_points,
             len(space),
             int(cfg.seed),
             float(self.opt.exploration_ratio),

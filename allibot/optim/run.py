@@ -151,7 +151,7 @@ class Optimization:
             self.record.save()
             self.progress.log(
                 f"optimize {cfg.gait.name} on {cfg.terrain.name} {cfg.slope:+g} deg "
-                f"({cfg.backend.name}): K_E={self.budget}, K_S={cfg.optimizer.seed_points}, "
+                f"({cfg.backend.name}): K_E={self.budget}, K_S={self.ax.seed_points}, "
                 f"{cfg.optimizer.acquisition}, {self.repeats} repeat(s); run dir {self.run_dir}"
             )
         if self.prior is not None:
