@@ -9,6 +9,10 @@ End conditions, and what each yields (docs/episode.md):
   behind the start): speed 0, the worst a gait can do.
 - ``failed``: the physics diverged (NaN) or the backend lost the robot; no speed. The
   optimizer marks such a trial failed rather than inventing a number.
+
+Every run also says what its servos spent (the backend's ``servo_energy``), how far it moved
+along the course, and the cost of transport of that displacement (``allibot/physics/energy.py``);
+a failed run has no energy.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from allibot.backends.base import Backend, ControlCommand, Observation
 from allibot.control.guidance import PDSteering, bearing_error
 from allibot.errors import BackendFault
 from allibot.gait.base import Gait
+from allibot.physics.energy import ServoEnergy, cost_of_transport
 
 
 @dataclass(frozen=True)
@@ -32,6 +37,10 @@ class EpisodeResult:
     travel_time_s: float
     reason: str = ""
     trajectory: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)  # t, x_c, y_c
+    # From x_o to the last centroid seen, along the course (start → goal), m; negative backwards.
+    displacement_m: float | None = None
+    energy: ServoEnergy = ServoEnergy.not_measured("the run failed")
+    cost_of_transport: float | None = None  # electrical energy / (m g displacement)
 
     @property
     def reached_goal(self) -> bool:
@@ -108,17 +117,19 @@ def _walk(
         if end is not None:
             status, reason = end
             elapsed = round(obs.time, 6)
-            last = np.array(trajectory[-1][1:])
+            if status == "failed":
+                # A diverged state's forces are no measurement: a failed run has no energy either.
+                return EpisodeResult(status, None, elapsed, reason, np.array(trajectory))
+            displacement = float(np.dot(np.array(trajectory[-1][1:]) - start, course))  # progress along it
             if status == "reached":
                 speed = 100.0 * distance / elapsed
             elif status == "timeout":
-                progress = float(np.dot(last - start, course))
-                speed = 100.0 * max(progress, 0.0) / elapsed
-            elif status == "failed":
-                speed = None
+                speed = 100.0 * max(displacement, 0.0) / elapsed
             else:
                 speed = 0.0
-            return EpisodeResult(status, speed, elapsed, reason, np.array(trajectory))
+            energy = backend.servo_energy()
+            cost = cost_of_transport(energy.electrical_energy_j, backend.geometry.total_mass, displacement)
+            return EpisodeResult(status, speed, elapsed, reason, np.array(trajectory), displacement, energy, cost)
         error = bearing_error(obs.red_xy, obs.green_xy, centroid, goal)
         offsets = steering.update(error, dt)
         targets = gait.targets(tick * dt, params, offsets).as_degrees()

@@ -39,6 +39,7 @@ class PointResult:
     episodes: tuple[EpisodeResult, ...]
     retried: tuple[EpisodeResult, ...] = ()
     seconds: float | None = None  # wall time of all the runs, retries and resets included
+    robot_mass_kg: float | None = None  # the mass each run's cost of transport divides by
 
     @property
     def speeds_cm_s(self) -> list[float | None]:
@@ -78,6 +79,9 @@ class PointResult:
 
     def summary(self) -> PointSummary:
         """What the record keeps of this point."""
+        work = [e.energy.mechanical_work_j for e in self.episodes]
+        electrical = [e.energy.electrical_energy_j for e in self.episodes]
+        costs = [e.cost_of_transport for e in self.episodes]
         return PointSummary(
             params=self.params,
             speeds_cm_s=self.speeds_cm_s,
@@ -88,7 +92,21 @@ class PointResult:
             reason=self.reason,
             retried_reasons=[f"{e.status}: {e.reason}" for e in self.retried],
             seconds=self.seconds,
+            robot_mass_kg=self.robot_mass_kg,
+            displacements_m=[e.displacement_m for e in self.episodes],
+            mechanical_work_j=work,
+            electrical_energy_j=electrical,
+            costs_of_transport=costs,
+            mean_mechanical_work_j=mean_of_every_run(work),
+            mean_electrical_energy_j=mean_of_every_run(electrical),
+            mean_cost_of_transport=mean_of_every_run(costs),
+            energy_note="; ".join(sorted({e.energy.unmeasured for e in self.episodes if e.energy.unmeasured})),
         )
+
+
+def mean_of_every_run(values: list[float | None]) -> float | None:
+    """The mean, or None when a run has no value (or there are none)."""
+    return None if not values or None in values else float(np.mean(values))
 
 
 def episode_seed(seed: int, point: int, repeat: int, attempt: int = 0) -> int:
@@ -163,7 +181,7 @@ class Experiment:
             runs = self._in_parallel(workers, params, point, repeats, on_episode, on_tick)
         episodes = tuple(attempts[-1] for attempts in runs)
         retried = tuple(result for attempts in runs for result in attempts[:-1])
-        return PointResult(dict(params), episodes, retried, time.monotonic() - started)
+        return PointResult(dict(params), episodes, retried, time.monotonic() - started, self.geometry.total_mass)
 
     def _repeat(
         self,

@@ -54,6 +54,17 @@ class Tracked:
     def baseline_speed(self) -> float | None:
         return self.result.baseline.speed_cm_s if self.result.baseline else None
 
+    @property
+    def baseline_cost_of_transport(self) -> float | None:
+        return self.result.baseline.mean_cost_of_transport if self.result.baseline else None
+
+    @property
+    def best_cost_of_transport(self) -> float | None:
+        """The best trial's mean cost of transport (None in records without energy)."""
+        best = self.result.best
+        trial = next((t for t in self.result.trials if best and t.index == best.index), None)
+        return trial.mean_cost_of_transport if trial else None
+
 
 def _completed(result) -> bool:
     return isinstance(result, OptimizationResult) and result.status == RunStatus.COMPLETED
@@ -191,18 +202,32 @@ def speed_per_terrain(results: list[Tracked], out: Path) -> list[str] | None:
     fig.savefig(out / FIGURES[2])
     plt.close(fig)
     rows = [
-        "| case | gait | baseline (cm/s) | tuned (cm/s) | confirmed (cm/s) | improvement | reached | runs |",
-        "|---|---|---|---|---|---|---|---|",
+        "| case | gait | baseline (cm/s) | tuned (cm/s) | confirmed (cm/s) | improvement | reached "
+        "| baseline CoT | tuned CoT | runs |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, k, b, h in zip(labels, keys, best, base, strict=True):
         confirmed = [r.confirmed_speed for r in cases[k] if r.confirmed_speed is not None]
         reached = sum(r.result.best.reached for r in cases[k]), sum(r.result.best.runs for r in cases[k])
+        base_cot = mean_or_dash([r.baseline_cost_of_transport for r in cases[k]])
+        best_cot = mean_or_dash([r.best_cost_of_transport for r in cases[k]])
         rows.append(
-            f"| {label} | {k[2]} | {h[0]:.2f} | {b[0]:.2f} | "
-            + (f"{statistics.mean(confirmed):.2f}" if confirmed else "-")
-            + f" | {b[0] / h[0]:.2f}x | {reached[0]}/{reached[1]} | {len(cases[k])} |"
+            f"| {label} | {k[2]} | {h[0]:.2f} | {b[0]:.2f} | {mean_or_dash(confirmed)} "
+            f"| {b[0] / h[0]:.2f}x | {reached[0]}/{reached[1]} | {base_cot} | {best_cot} | {len(cases[k])} |"
         )
-    return [f"## Speed per terrain\n\n![]({FIGURES[2]})\n", *rows]
+    notes = [
+        "",
+        "CoT: cost of transport, the servos' electrical energy / (m g × displacement along the course), "
+        "mean over the optimizations that measured it (docs/results.md); - where none did "
+        "(the robot, records of earlier versions).",
+    ]
+    return [f"## Speed per terrain\n\n![]({FIGURES[2]})\n", *rows, *notes]
+
+
+def mean_or_dash(values: list[float | None]) -> str:
+    """The mean of the values there are, to two decimals; ``-`` when there are none."""
+    present = [v for v in values if v is not None]
+    return f"{statistics.mean(present):.2f}" if present else "-"
 
 
 def response_slices(results: list[Tracked], out: Path) -> list[str] | None:

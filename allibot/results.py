@@ -57,8 +57,25 @@ class Header:
         return cls(cfg.mode, cfg.backend.name, cfg.terrain.name, float(cfg.slope), cfg.gait.name, int(cfg.seed))
 
 
+@dataclass(kw_only=True)
+class EnergyMeasurement:
+    """What the servos spent in each run of a point (one entry per run, in run order, null where not
+    measured) and its means; records of earlier versions have empty lists and null means."""
+
+    robot_mass_kg: float | None = None  # m in the cost of transport: the configured robot's total mass
+    displacements_m: list[float | None] = field(default_factory=list)  # along the course, x_o → the end
+    mechanical_work_j: list[float | None] = field(default_factory=list)  # Σ positive servo power × dt
+    electrical_energy_j: list[float | None] = field(default_factory=list)  # the servo model at its supply
+    costs_of_transport: list[float | None] = field(default_factory=list)  # electrical / (m g displacement)
+    # Each null unless every run has its value (as the mean speed: a point is judged on all its runs).
+    mean_mechanical_work_j: float | None = None
+    mean_electrical_energy_j: float | None = None
+    mean_cost_of_transport: float | None = None
+    energy_note: str = ""  # why energy is missing, when the backend could not measure it
+
+
 @dataclass
-class PointSummary:
+class PointSummary(EnergyMeasurement):
     """The runs of one parameter point, as measured."""
 
     params: dict[str, float]
@@ -193,7 +210,7 @@ class OptimizationResult:
 
 
 @dataclass
-class EvaluateResult:
+class EvaluateResult(EnergyMeasurement):
     header: Header
     params: dict[str, float]
     speeds_cm_s: list[float | None]

@@ -15,6 +15,7 @@ from typing import Generic, Protocol, TypeVar
 import numpy as np
 
 from allibot.backends.config import BackendConfig, SimulatorConfig, TerrainConfig
+from allibot.physics.energy import ServoElectricalModel, ServoEnergy, ServoEnergyMeter
 from allibot.physics.servo import ServoResponse
 from allibot.physics.water import WaterModel
 from allibot.robot.geometry import JOINT_NAMES, RobotGeometry
@@ -82,7 +83,8 @@ class Backend(ABC):
 
     Override points for a new backend (marked ``OVERRIDE``): ``_reset`` and ``_advance``
     (required; a ``SimulatorBackend`` also ``_build``); ``_on_command``, ``begin``, ``end``,
-    ``emergency_stop``, ``close`` (optional, no-ops here). A new backend also gets a config
+    ``emergency_stop``, ``close`` (optional, no-ops here), ``servo_energy`` (optional: not
+    measured here). A new backend also gets a config
     dataclass (``allibot/backends/config.py``, registered in ``allibot/config/schema.py``),
     a ``conf/backend/<name>.yaml`` and a branch in ``backend_from_config``.
     """
@@ -118,6 +120,11 @@ class Backend(ABC):
     def advance(self, duration: float) -> Observation:
         """Run for ``duration`` seconds (one control period) holding the targets ``apply`` sent."""
         return self._advance(duration, self._setpoint)
+
+    def servo_energy(self) -> ServoEnergy:
+        """OVERRIDE (optional). What the 12 servos spent since the run's clock started: mechanical work
+        and electrical energy (``allibot/physics/energy.py``), or why they are not measured."""
+        return ServoEnergy.not_measured(f"{type(self).__name__} measures no servo energy")
 
     def begin(self, gait_name: str, params: Mapping[str, float], steering: OnboardSteering) -> None:  # noqa: B027
         """OVERRIDE (optional). A run starts (after ``reset``); a robot running its gait on board gets it here."""
@@ -182,6 +189,11 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
     **Start** ``reset(seed)``: joints at zero, the marker centroid at the course origin
     heading +x within the seeded jitter, standing (afloat at its draft on water).
 
+    **Energy** ``servo_energy()``: the servos' mechanical work and electrical estimate since
+    the clock started (after the settling), integrated over every physics step of
+    ``advance`` by ``energy_meter``: each engine's ``_advance`` hands it the steps' servo
+    torques and joint velocities (``allibot/physics/energy.py``).
+
     **Episode end**, decided by ``allibot/episode.py`` from the observations (docs/episode.md):
     ``reached`` (marker centroid within ``task.acceptance_radius_m`` of the goal),
     ``timeout`` (``task.timeout_s`` simulated), ``flipped`` (``tilt_deg`` above
@@ -208,6 +220,7 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
         self.slope_deg = 0.0 if self.water is not None else slope_deg  # the water surface is level
         servo = geometry.servo
         self.servo_response = ServoResponse(servo["lag_s"], servo["deadband_deg"], len(JOINT_NAMES))
+        self.energy_meter = ServoEnergyMeter(ServoElectricalModel.of(servo), len(JOINT_NAMES))
         # The root link's centre starts here: afloat at its draft, or standing on the ground.
         self.start_height = (
             self.water.equilibrium_height(geometry.total_mass)
@@ -218,7 +231,11 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
 
     def reset(self, seed: int) -> Observation:
         self.servo_response.reset()
+        self.energy_meter.reset()
         return super().reset(seed)
+
+    def servo_energy(self) -> ServoEnergy:
+        return self.energy_meter.reading()
 
     def advance(self, duration: float) -> Observation:
         """As ``Backend.advance``, the engine tracking the set-points as a real servo

@@ -74,6 +74,8 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._site_xpos, self._xmat, self._xpos = self.data.site_xpos, self.data.xmat, self.data.xpos
         self._warnings = self.data.warning.number  # how often each warning fired (a view too)
+        # The 12 actuators are the servos (in the model's order: the energy meter only sums them).
+        self._servo_force, self._servo_velocity = self.data.actuator_force, self.data.actuator_velocity
 
     def _reset(self, rng: np.random.Generator) -> Observation:
         mujoco.mj_resetData(self.model, self.data)
@@ -88,16 +90,25 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
         self._ctrl[self._actuators] = setpoint_rad
-        self._step(max(1, round(duration / self.model.opt.timestep)))
+        steps = max(1, round(duration / self.model.opt.timestep))
+        torque, velocity = self.energy_meter.buffers(steps)
+        self._step(steps, torque, velocity)
+        self.energy_meter.add(torque, velocity, self.model.opt.timestep)
         return self._observe()
 
-    def _step(self, n: int) -> None:
-        if self.water is None:
+    def _step(self, n: int, torque: np.ndarray | None = None, velocity: np.ndarray | None = None) -> None:
+        """``n`` physics steps; with ``torque`` and ``velocity`` ((n, 12)), step k's servo forces and
+        velocities in row k, both of the state the step started from (the pair its force acted on)."""
+        if self.water is None and torque is None:
             mujoco.mj_step(self.model, self.data, nstep=n)
             return
-        for _ in range(n):  # the water's forces depend on the state: refresh them every step
-            self._apply_water()
+        for k in range(n):
+            if self.water is not None:  # the water's forces depend on the state: refresh them every step
+                self._apply_water()
             mujoco.mj_step(self.model, self.data)
+            if torque is not None:
+                torque[k] = self._servo_force
+                velocity[k] = self._servo_velocity
 
     def _apply_water(self) -> None:
         d, links = self.data, self._links

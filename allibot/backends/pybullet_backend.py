@@ -116,11 +116,18 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
             physicsClientId=self.client,
         )
 
-    def _step(self, n: int) -> None:
-        for _ in range(n):
+    def _step(self, n: int, torque: np.ndarray | None = None, velocity: np.ndarray | None = None) -> None:
+        """``n`` physics steps; with ``torque`` and ``velocity`` ((n, 12)), step k's servo motor torques
+        and the joint velocities they produced in row k (Bullet moves each joint by that velocity × dt)."""
+        p, c = pybullet, self.client
+        for k in range(n):
             if self.water is not None:  # external forces last one step: apply them before each
                 self._apply_water()
-            pybullet.stepSimulation(physicsClientId=self.client)
+            p.stepSimulation(physicsClientId=c)
+            if torque is not None:
+                states = p.getJointStates(self.robot, self._servos, physicsClientId=c)
+                velocity[k] = [s[1] for s in states]
+                torque[k] = [s[3] for s in states]  # the motor torque applied during the step
         self._time += n * self.config.timestep
 
     def _apply_water(self) -> None:
@@ -151,7 +158,10 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
         self._command(setpoint_rad)
-        self._step(max(1, round(duration / self.config.timestep)))
+        steps = max(1, round(duration / self.config.timestep))
+        torque, velocity = self.energy_meter.buffers(steps)
+        self._step(steps, torque, velocity)
+        self.energy_meter.add(torque, velocity, self.config.timestep)
         return self._observe()
 
     def _observe(self) -> Observation:

@@ -22,12 +22,18 @@ from allibot.backends.config import RobotBackendConfig
 from allibot.clock import SharedClock, WallClock
 from allibot.hardware.link import LinkError, SerialLink
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
+from allibot.physics.energy import ServoEnergy
 from allibot.robot.geometry import RobotGeometry
 from allibot.vision.calibration import FloorCalibration
 from allibot.vision.camera import Camera, CameraError
 from allibot.vision.markers import MarkerDetector
 
 GAITS = {"trot": Gait.TROT, "anguilliform": Gait.ANGUILLIFORM}
+# What a robot run records instead of energy numbers (docs/hardware.md, "Energy").
+ENERGY_NOT_REPORTED = (
+    "the robot reports no supply current or joint torque: STATUS carries its state, gait time, "
+    "watchdog trips and joint targets only"
+)
 
 
 class OperatorAbort(KeyboardInterrupt):
@@ -76,8 +82,11 @@ class RobotBackend(Backend):
     ``task.arena_half_width_m``), ``failed`` (a ``fault``); never ``flipped``, as no tilt is
     observed. ``end`` sends STOP; Ctrl-C sends ESTOP (``emergency_stop``) first.
 
+    **Energy**: not measured (``servo_energy`` says why): the firmware has no current sensor to
+    read and sends no measured joint state, and the host does not invent numbers.
+
     **Overrides**: ``_reset``, ``_advance`` (required), ``_on_command``, ``begin``, ``end``,
-    ``emergency_stop`` and ``close`` (the serial link and the camera).
+    ``emergency_stop``, ``servo_energy`` and ``close`` (the serial link and the camera).
     """
 
     config: RobotBackendConfig
@@ -166,6 +175,9 @@ class RobotBackend(Backend):
             except LinkError:
                 break
         self._running = False
+
+    def servo_energy(self) -> ServoEnergy:
+        return ServoEnergy.not_measured(ENERGY_NOT_REPORTED)
 
     # During a run ---------------------------------------------------------------------------
     def _on_command(self, command: ControlCommand) -> None:

@@ -49,6 +49,14 @@ class ServoConfig:
     # How the set-point reaches that loop (allibot/physics/servo.py); 0 keeps it ideal.
     lag_s: float = 0.0  # first-order lag of the tracked set-point, s
     deadband_deg: float = 0.0  # set-point changes smaller than this are ignored, deg
+    # The electrical model (allibot/physics/energy.py): I = idle + |τ| / k_t drawn at the supply
+    # voltage, k_t = stall_torque_nm / (stall_current_a − idle_current_a).
+    supply_voltage_v: float = 6.0  # the two 6 V buck converters that power the servos (thesis 5.2)
+    # Assumed: the HK15328D's sheet gives no stall current; standard-size 12 kg·cm servos draw 1.5-2.5 A
+    # stalled at 6 V. 2 A gives k_t ≈ 0.59 N·m/A at the horn.
+    stall_current_a: float = 2.0
+    # Assumed: a digital servo's electronics, holding position with no load, draw about 10 mA.
+    idle_current_a: float = 0.01
 
 
 @dataclass

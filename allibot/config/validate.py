@@ -162,10 +162,17 @@ def _validate_robot(robot: DictConfig) -> None:
         _require(robot.leg[key] > 0, f"robot.leg.{key}: {robot.leg[key]} must be > 0")
     for key in ("radius", "mass"):
         _require(robot.wheel[key] > 0, f"robot.wheel.{key}: {robot.wheel[key]} must be > 0")
-    for key in ("stall_torque_nm", "max_speed_deg_s", "kp_nm_per_rad"):
+    for key in ("stall_torque_nm", "max_speed_deg_s", "kp_nm_per_rad", "supply_voltage_v"):
         _require(robot.servo[key] > 0, f"robot.servo.{key}: {robot.servo[key]} must be > 0")
     for key in ("lag_s", "deadband_deg"):
         _require(robot.servo[key] >= 0, f"robot.servo.{key}: {robot.servo[key]} must be >= 0 (0: ideal)")
+    servo = robot.servo
+    _require(servo.idle_current_a >= 0, f"robot.servo.idle_current_a: {servo.idle_current_a} must be >= 0")
+    _require(
+        servo.stall_current_a > servo.idle_current_a,
+        f"robot.servo.stall_current_a: {servo.stall_current_a} must be above robot.servo.idle_current_a "
+        f"({servo.idle_current_a})",
+    )
     _require(robot.mass_scale > 0, f"robot.mass_scale: {robot.mass_scale} must be > 0")
     _require(robot.leg.foot_grip > 0, f"robot.leg.foot_grip: {robot.leg.foot_grip} must be > 0")
     _require(

@@ -222,5 +222,8 @@ def build_geometry(robot) -> RobotGeometry:
             "damping_ratio": robot.servo.damping_ratio,
             "lag_s": robot.servo.lag_s,
             "deadband_deg": robot.servo.deadband_deg,
+            "supply_voltage_v": robot.servo.supply_voltage_v,
+            "stall_current_a": robot.servo.stall_current_a,
+            "idle_current_a": robot.servo.idle_current_a,
         },
     )

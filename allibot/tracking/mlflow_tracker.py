@@ -2,8 +2,9 @@
 
 The same parameter and metric names in every run, so that the MLflow UI compares them
 side by side: params are the gait parameters by name (``A_K``, ``A_B``, ``T`` ...), metrics
-``speed_cm_s`` (one step per repeat), ``travel_time_s`` (one step per repeat),
-``mean_speed_cm_s``, ``sem_cm_s``; the parent adds ``best_speed_cm_s``,
+``speed_cm_s``, ``travel_time_s``, ``mechanical_work_j``, ``electrical_energy_j`` and
+``cost_of_transport`` (one step per repeat), ``mean_speed_cm_s``, ``sem_cm_s`` and the
+energies' means; the parent adds ``best_speed_cm_s``,
 ``baseline_speed_cm_s``, ``improvement_factor`` and ``best_so_far_cm_s`` (one step per trial).
 A child run is named ``trial-003`` while it runs and ``trial-003 · 5.80 cm/s`` once measured,
 so that the runs table, whose default columns show no metric, reads as the results.
@@ -143,12 +144,21 @@ class MlflowTracker:
         ts = _now_ms()
         metrics = [Metric("speed_cm_s", v, ts, k) for k, v in enumerate(point.speeds_cm_s) if v is not None]
         metrics += [Metric("travel_time_s", v, ts, k) for k, v in enumerate(point.travel_times_s)]
+        for key, per_run in (
+            ("mechanical_work_j", point.mechanical_work_j),
+            ("electrical_energy_j", point.electrical_energy_j),
+            ("cost_of_transport", point.costs_of_transport),
+        ):
+            metrics += [Metric(key, v, ts, k) for k, v in enumerate(per_run) if v is not None]
         metrics += [
             Metric(key, value, ts, 0)
             for key, value in (
                 ("mean_speed_cm_s", point.mean_speed_cm_s),
                 ("sem_cm_s", point.sem_cm_s),
                 ("seconds", point.seconds),  # the point's cost, what ei_per_second_plus divides by
+                ("mean_mechanical_work_j", point.mean_mechanical_work_j),
+                ("mean_electrical_energy_j", point.mean_electrical_energy_j),
+                ("mean_cost_of_transport", point.mean_cost_of_transport),
             )
             if value is not None
         ]
