@@ -65,3 +65,31 @@ def test_every_private_name_the_adapter_uses_exists_on_a_live_acquisition():
     assert seen["restored"] and seen["wrapped"] == "wrapped", UPGRADE_HINT
     # Options set after the node was built reach the acquisition of the next step (EI per second's costs).
     assert seen["options"]["costs"] == [[0.5, 0.5, 4.0]], UPGRADE_HINT
+
+
+def test_the_models_best_has_seen_the_last_trial(compose):
+    """A last trial better than the rest is the model's best: the model that predicts is
+    refitted first (``refit_current_node``). The one fitted when the last trial was
+    generated had not seen its result, and picked the best trial before it."""
+    from allibot.optim.ax_loop import AxLoop
+    from allibot.results import PointSummary
+
+    loop = AxLoop(compose("optimizer.max_evaluations=12"))
+    center = {"A_K": 22.5, "A_B": 22.5, "T": 4.5}
+
+    def speed(p: dict[str, float]) -> float:  # a smooth bowl, 6 cm/s at the centre of the box
+        return 6.0 - 4 * sum(((p[n] - c) / c) ** 2 for n, c in center.items())
+
+    baseline = {"A_K": 20.0, "A_B": 20.0, "T": 4.5}
+    loop.attach_baseline(PointSummary(params=baseline, mean_speed_cm_s=speed(baseline)))
+    best_so_far = 0.0
+    for _ in range(8):  # 3 Sobol points, then 5 GP points
+        index, params, generator = loop.next_trial()
+        best_so_far = max(best_so_far, speed(params))
+        loop.tell(index, PointSummary(params=params, mean_speed_cm_s=speed(params)), generator)
+    corner = {"A_K": 30.0, "A_B": 30.0, "T": 3.0}  # where the bowl is low: the old model predicts little
+    last = loop.client.attach_trial(parameters=corner)
+    loop.tell(last, PointSummary(params=corner, mean_speed_cm_s=best_so_far + 0.5), "GP")
+    best = loop.best_model()
+    assert best is not None and best.index == last, UPGRADE_HINT
+    assert best.predicted_speed_cm_s == pytest.approx(best_so_far + 0.5, abs=0.2), UPGRADE_HINT

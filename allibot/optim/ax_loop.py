@@ -14,7 +14,7 @@ from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
 from allibot.logs import adopt_library_loggers
-from allibot.optim.ax_private import fitted_model, set_acquisition_options
+from allibot.optim.ax_private import fitted_model, refit_current_node, set_acquisition_options
 from allibot.optim.prior_gp import prior_weight
 from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
 from allibot.priors import PriorPoints
@@ -143,6 +143,7 @@ class AxLoop:
         (the comparison strategies, or a single trial: its model cannot be cross-validated)."""
         if self.opt.strategy != "bo":
             return None
+        refit_current_node(self.strategy)  # the model that predicts has seen every trial, the last one too
         try:
             params, prediction, index, _ = self.client.get_best_parameterization(use_model_predictions=True)
         except UnsupportedError:  # a GP trial but fewer than two trials to cross-validate its model on

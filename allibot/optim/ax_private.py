@@ -60,6 +60,16 @@ def fitted_model(strategy: GenerationStrategy, node: str) -> Model | None:
     return None if adapter is None else adapter.generator.surrogate.model
 
 
+def refit_current_node(strategy: GenerationStrategy) -> None:
+    """Fit the current node's model to every trial with data, as Ax does itself before
+    it predicts a hypervolume.
+
+    ``Client.get_best_parameterization`` predicts with the model fitted when the last
+    trial was generated, which has not seen that trial's result: when the last trial
+    was the best, the model's best was the one before it (measured on 5-D gaits)."""
+    strategy._curr._fit(experiment=strategy.experiment)
+
+
 def set_acquisition_options(strategy: GenerationStrategy, node: str, **options: Any) -> None:
     """Add ``options`` to the acquisition options the GP node's generator is built with.
 
