@@ -95,6 +95,10 @@ def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(em
     assert all(t["status"] == "completed" for t in result["trials"])
     measured = [result["baseline"]["speeds_cm_s"][0]] + [t["speeds_cm_s"][0] for t in result["trials"]]
     measured += result["confirmation"]["speeds_cm_s"]  # the recommended point's fresh run
+    for point in (result["baseline"], *result["trials"], result["confirmation"]):
+        # The robot reports no supply current: its energy is null, and the record says why.
+        assert point["mechanical_work_j"] == point["costs_of_transport"] == [None]
+        assert point["mean_electrical_energy_j"] is None and "STATUS" in point["energy_note"]
     runs = truth(emulator)["runs"][before:]
     assert len(runs) == 5 + 1
     for camera, true_run in zip(measured, runs, strict=True):
