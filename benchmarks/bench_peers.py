@@ -70,6 +70,7 @@ from scipy.stats import qmc
 
 from allibot.config import compose_config
 from allibot.experiment import Experiment
+from allibot.optim.ax_private import refit_current_node
 from allibot.optim.run import run_optimize
 from allibot.optim.strategy import ACQUISITIONS, build_strategy
 from allibot.progress import Progress
@@ -274,7 +275,9 @@ def _ax_loop(
     noise_sd: float | None = None,
 ) -> Run:
     """An Ax Client (its default strategy unless given one): ask, evaluate, tell ``budget`` times;
-    the recommendation is ``get_best_parameterization``'s."""
+    the recommendation is ``get_best_parameterization``'s. This project's strategy refits its
+    model on every trial first, as ``AxLoop.best_model`` does; Ax's default is left as the
+    ``Client`` gives it, whose model has not seen the last trial."""
     from ax.api.client import Client  # Ax after allibot.optim, which mutes Ax's import-time banner
     from ax.api.configs import RangeParameterConfig
 
@@ -290,6 +293,8 @@ def _ax_loop(
         ((index, params),) = client.get_next_trials(max_trials=1).items()
         value = record({n: params[n] for n in bounds})
         client.complete_trial(trial_index=index, raw_data={"y": value if noise_sd is None else (value, noise_sd)})
+    if strategy is not None:  # this project's recommendation, as AxLoop.best_model makes it
+        refit_current_node(strategy)
     best, *_ = client.get_best_parameterization()
     return {n: float(best[n]) for n in bounds}, record.observed
 
