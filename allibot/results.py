@@ -145,11 +145,52 @@ class ModelBest:
 
 
 @dataclass
+class FrontPoint:
+    """A sampled point on the Pareto front of speed and cost of transport: the model's prediction
+    there, and what its runs measured."""
+
+    index: int  # the trial's index; 0 is the baseline
+    params: dict[str, float]  # the tuned parameters
+    predicted_speed_cm_s: float | None
+    predicted_speed_sem_cm_s: float | None
+    predicted_cost_of_transport: float | None
+    predicted_cost_of_transport_sem: float | None
+    mean_speed_cm_s: float | None  # measured, as the point's record says
+    mean_cost_of_transport: float | None
+
+
+@dataclass
+class ParetoFront:
+    """``optimizer.objectives=[speed, cost_of_transport]``: the sampled points no other sampled point
+    beats on both, as the GP refitted on every trial predicts them (Ax's ``get_pareto_frontier``),
+    fastest first."""
+
+    points: list[FrontPoint] = field(default_factory=list)
+    min_speed_cm_s: float | None = None  # the bounds the front was searched within (optimizer.*), if any
+    max_cost_of_transport: float | None = None
+
+    def extent(self) -> dict[str, float]:
+        """Its size and, with points, the range of the predicted speeds and costs of transport."""
+        speeds = [p.predicted_speed_cm_s for p in self.points if p.predicted_speed_cm_s is not None]
+        costs = [p.predicted_cost_of_transport for p in self.points if p.predicted_cost_of_transport is not None]
+        extent = {"front_points": float(len(self.points))}
+        if speeds and costs:
+            extent |= {
+                "front_min_speed_cm_s": min(speeds),
+                "front_max_speed_cm_s": max(speeds),
+                "front_min_cost_of_transport": min(costs),
+                "front_max_cost_of_transport": max(costs),
+            }
+        return extent
+
+
+@dataclass
 class Confirmation(PointSummary):
-    """Fresh runs at the recommended point (``best_model``, else ``best``) after the budget."""
+    """Fresh runs at the recommended point (``best_model``, else ``best``; with two objectives the
+    front's fastest point) after the budget."""
 
     status: TrialStatus = TrialStatus.RUNNING
-    source: str = "best_model"  # best_model | best
+    source: str = "best_model"  # best_model | best | front
     mlflow_run_id: str | None = None
 
 
@@ -195,6 +236,13 @@ class OptimizationResult:
     best_model: ModelBest | None = None
     confirmation: Confirmation | None = None
     prior: Prior | None = None  # optimizer.prior: the earlier runs that informed the GP
+    pareto_front: ParetoFront | None = None  # two objectives: the front, once the budget is spent
+
+    def point(self, index: int) -> PointSummary | None:
+        """The measured point with Ax trial ``index``: the baseline (0) or a trial."""
+        if index == 0:
+            return self.baseline
+        return next((t for t in self.trials if t.index == index), None)
 
     def completed_trials(self) -> list[Trial]:
         return [t for t in self.trials if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None]
@@ -272,6 +320,9 @@ def from_json(data: dict[str, Any]) -> Result:
     prior = body.get("prior")
     if prior is not None:
         prior = _build(Prior, {**prior, "sources": [_build(PriorSource, s) for s in prior.get("sources", [])]})
+    front = body.get("pareto_front")
+    if front is not None:
+        front = _build(ParetoFront, {**front, "points": [_build(FrontPoint, p) for p in front.get("points", [])]})
     return _build(
         OptimizationResult,
         {
@@ -284,6 +335,7 @@ def from_json(data: dict[str, Any]) -> Result:
             "best_model": best_model,
             "confirmation": confirmation,
             "prior": prior,
+            "pareto_front": front,
         },
     )
 

@@ -21,6 +21,8 @@ TINY = [
     "optimizer.confirm_repeats=1",
     "task.goal_distance_m=0.3",
 ]
+# Speed and cost of transport, the Pareto front (docs/optimizer.md, "Multi-objective").
+MULTI_OBJECTIVE = ["optimizer.objectives=[speed,cost_of_transport]"]
 # Targets of ``crash``: where a run is killed or interrupted.
 EVALUATE = "allibot.experiment:Experiment.evaluate_point"  # 1st call: the baseline, then one per trial
 CLOSE_CHILD = "allibot.tracking.mlflow_tracker:MlflowTracker.finish_child"

@@ -20,6 +20,7 @@ from allibot.config.schema import ACQUISITIONS, OptimizerConfig
 from tests.allibot_cli import (
     CLOSE_CHILD,
     EVALUATE,
+    MULTI_OBJECTIVE,
     allibot,
     crash,
     mlflow_runs,
@@ -128,6 +129,29 @@ def kills_at_the_baseline_a_seed_point_before_mlflow_closes_and_in_the_summary(t
     assert_resumed_to_the_full_budget(tmp_path, run_dir, kept, abandoned=1)
 
 
+def kills_in_a_gp_trial_and_the_confirmation_of_a_multi_objective_run(folder) -> None:
+    """Speed and cost of transport: killed in the first qLogNEHVI trial, then once the front is on the
+    record and its fastest point is being confirmed; the front is kept, not found again."""
+    run_dir = folder / "run"
+    out = crash(EVALUATE, K_S + 2, "kill", *SHORT, *MULTI_OBJECTIVE, f"hydra.run.dir={run_dir}", cwd=folder)
+    assert out.returncode == -signal.SIGKILL, out.stderr
+    record = read_record(run_dir)
+    assert running(record)["generator"] == "GP"
+    kept = completed(record)
+
+    out = crash(EVALUATE, K_E - K_S + 1, "kill", f"resume={run_dir}", cwd=folder)  # the trials left, then confirm
+    assert out.returncode == -signal.SIGKILL, out.stderr
+    record = read_record(run_dir)
+    assert record["confirmation"]["status"] == "running" and record["confirmation"]["source"] == "front"
+    front = record["pareto_front"]
+    assert front["points"]
+    assert_resumed_to_the_full_budget(folder, run_dir, kept, abandoned=1)
+    record = read_record(run_dir)
+    assert record["pareto_front"] == front
+    assert all(t["mean_cost_of_transport"] is not None for t in completed(record))
+    assert (run_dir / "pareto.png").exists()
+
+
 def comparison_strategy_resumes_after_a_kill(tmp_path, optimizer: str) -> None:
     run_dir = tmp_path / "run"
     out = crash(EVALUATE, 3, "kill", *SHORT, f"optimizer={optimizer}", f"hydra.run.dir={run_dir}", cwd=tmp_path)
@@ -189,6 +213,9 @@ SCENARIOS = {
         for name in ("sobol", "random")
     },
     "external_kill_seen_in_the_record": an_external_kill_seen_in_the_record_during_a_gp_trial,
+    "kills_in_a_gp_trial_and_the_confirmation[multi_objective]": (
+        kills_in_a_gp_trial_and_the_confirmation_of_a_multi_objective_run
+    ),
     "unexpected_error": an_unexpected_error_is_one_line_keeps_the_record_and_resumes,
 }
 

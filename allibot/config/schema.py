@@ -111,6 +111,11 @@ class GaitConfig:
     search_space: dict[str, list[float]] = MISSING  # tuned name -> [low, high]
 
 
+# optimizer.objectives: the mean speed (maximized) and the electrical cost of transport (minimized).
+SPEED, COST_OF_TRANSPORT = "speed", "cost_of_transport"
+OBJECTIVES = (SPEED, COST_OF_TRANSPORT)
+
+
 @dataclass
 class OptimizerConfig:
     """The thesis's bayesopt settings (6.3-6.4) and how a point is measured; docs/optimizer.md."""
@@ -134,11 +139,19 @@ class OptimizerConfig:
     # K_S with a prior: it says where to look; one Sobol point gives the choice between the
     # prior's GP and a cold one (leave-one-out) a second point to go on.
     prior_seed_points: int = 1
+    # What is optimized, from OBJECTIVES: [speed] (the thesis), or [speed, cost_of_transport] for
+    # the Pareto front of fast and frugal gaits (docs/optimizer.md, "Multi-objective").
+    objectives: list[str] = field(default_factory=lambda: [SPEED])
+    # The front's bounds (Ax's objective thresholds, both or neither; multi-objective only): gaits
+    # slower or costlier than these are outside the region the optimizer searches and reports.
+    min_speed_cm_s: float | None = None
+    max_cost_of_transport: float | None = None
 
 
 # The option names the optimizer implements (allibot/optim/strategy.py maps each to its code).
 STRATEGIES = ("bo", "sobol", "random")  # bo: K_S Sobol points then the GP; sobol / random: baselines
 ACQUISITIONS = ("ei_plus", "ei_per_second_plus", "ei", "nei", "ucb", "pi")
+MULTI_OBJECTIVE_ACQUISITION = "qlognehvi"  # with two objectives, in place of optimizer.acquisition
 INCUMBENTS = ("posterior_mean", "observed")  # best posterior mean at the sampled points, or best observed
 NOISE_MODELS = ("fitted", "measured")  # one homoscedastic noise level fitted, or each point's SEM
 

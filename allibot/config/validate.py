@@ -4,7 +4,16 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, OmegaConf
 
-from allibot.config.schema import ACQUISITIONS, INCUMBENTS, NOISE_MODELS, STRATEGIES
+from allibot.config.schema import (
+    ACQUISITIONS,
+    COST_OF_TRANSPORT,
+    INCUMBENTS,
+    NOISE_MODELS,
+    OBJECTIVES,
+    SPEED,
+    STRATEGIES,
+    OptimizerConfig,
+)
 from allibot.errors import ConfigError
 from allibot.results import read_mode
 
@@ -126,6 +135,47 @@ def _validate_optimizer(opt: DictConfig) -> None:
         f"optimizer.acquisition: '{opt.acquisition}' is unknown; allowed: {', '.join(ACQUISITIONS)}",
     )
     _validate_prior(opt)
+    _validate_objectives(opt)
+
+
+def _validate_objectives(opt: DictConfig) -> None:
+    """``[speed]``, or ``[speed, cost_of_transport]``: the front with qLogNEHVI, on the GP alone."""
+    objectives = list(opt.objectives)
+    _require(
+        objectives in ([SPEED], [SPEED, COST_OF_TRANSPORT], [COST_OF_TRANSPORT, SPEED]),
+        f"optimizer.objectives: {objectives} is not a set of objectives; allowed: [{SPEED}] or "
+        f"[{', '.join(OBJECTIVES)}]",
+    )
+    bounds = ("min_speed_cm_s", "max_cost_of_transport")
+    if len(objectives) == 1:
+        for key in bounds:
+            _require(
+                opt[key] is None,
+                f"optimizer.{key}: bounds the multi-objective front; needs "
+                f"optimizer.objectives=[{','.join(OBJECTIVES)}] (or leave it null)",
+            )
+        return
+    moo = f"with optimizer.objectives=[{','.join(OBJECTIVES)}]"
+    _require(opt.strategy == "bo", f"optimizer.strategy: '{opt.strategy}' {moo}; allowed: bo (the GP)")
+    default = OptimizerConfig.acquisition
+    _require(
+        opt.acquisition == default,
+        f"optimizer.acquisition: '{opt.acquisition}' is single-objective; {moo} the GP chooses by "
+        f"qLogNEHVI; allowed: {default} (the default, left as it is)",
+    )
+    _require(opt.prior is None, f"optimizer.prior: models the speed alone; not {moo}")
+    given = [key for key in bounds if opt[key] is not None]
+    _require(
+        len(given) in (0, 2),
+        f"optimizer.{given[0] if given else ''}: Ax needs a bound on both objectives or neither; "
+        f"give optimizer.{bounds[1] if given == [bounds[0]] else bounds[0]} too",
+    )
+    if given:
+        _require(opt.min_speed_cm_s >= 0, f"optimizer.min_speed_cm_s: {opt.min_speed_cm_s} must be >= 0 cm/s")
+        _require(
+            opt.max_cost_of_transport > 0,
+            f"optimizer.max_cost_of_transport: {opt.max_cost_of_transport} must be > 0",
+        )
 
 
 def _validate_prior(opt: DictConfig) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import math
 import warnings
 from pathlib import Path
 
@@ -13,14 +12,32 @@ from ax.exceptions.core import UnsupportedError
 from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
+from allibot.config.schema import MULTI_OBJECTIVE_ACQUISITION
 from allibot.logs import adopt_library_loggers
 from allibot.optim.ax_private import fitted_model, refit_current_node, set_acquisition_options
+from allibot.optim.objectives import (
+    COST_METRIC,
+    SPEED_METRIC,
+    ax_bounds,
+    ax_objective,
+    cost_sem,
+    is_multi_objective,
+    predicted,
+)
+from allibot.optim.pareto import front_of
 from allibot.optim.prior_gp import prior_weight
 from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
 from allibot.priors import PriorPoints
-from allibot.results import FAILED_SPEED_CM_S, ModelBest, OptimizationResult, PointSummary, TrialStatus
+from allibot.results import (
+    FAILED_SPEED_CM_S,
+    ModelBest,
+    OptimizationResult,
+    ParetoFront,
+    PointSummary,
+    TrialStatus,
+)
 
-OBJECTIVE = "speed_cm_s"
+OBJECTIVE = SPEED_METRIC
 AX_EXPERIMENT_FILE = "ax_experiment.json"
 
 
@@ -37,6 +54,10 @@ def quiet_ax() -> None:
         logging.getLogger(name).setLevel(logging.WARNING)
     warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"botorch\..*")
     warnings.filterwarnings("ignore", category=NumericalWarning)
+    # Two objectives without optimizer.min_speed_cm_s / max_cost_of_transport: Ax infers the front's
+    # thresholds, as documented, and says so on every fit; its MOO utilities copy a tensor it warns about.
+    warnings.filterwarnings("ignore", message="Encountered a `MultiObjective` without objective thresholds")
+    warnings.filterwarnings("ignore", category=UserWarning, module=r"ax\.generators\.torch\.botorch_moo_utils")
 
 
 class AxLoop:
@@ -52,12 +73,17 @@ class AxLoop:
             parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=b) for n, b in space.items()],
             name=f"allibot-{cfg.gait.name}-{cfg.terrain.name}",
         )
-        self.client.configure_optimization(objective=OBJECTIVE)
+        self.multi_objective = is_multi_objective(self.opt)
+        # What chooses the GP's points (the start line and the parent run's tag say it too).
+        self.acquisition = MULTI_OBJECTIVE_ACQUISITION if self.multi_objective else str(self.opt.acquisition)
+        self.client.configure_optimization(
+            objective=ax_objective(self.opt), outcome_constraints=ax_bounds(self.opt) or None
+        )
         # K_S: with a prior, optimizer.prior_seed_points
         self.seed_points = int(self.opt.seed_points if prior is None else self.opt.prior_seed_points)
         self.strategy = build_strategy(
             self.opt.strategy,
-            self.opt.acquisition,
+            self.acquisition,
             self.seed_points,
             len(space),
             int(cfg.seed),
@@ -104,6 +130,9 @@ class AxLoop:
         """A measured point, or a failed one: a failed seed point is replaced (Ax ``FAILED``, so
         the GP starts from K_S points with data, as MATLAB's does); a failed GP point is an
         outcome the GP learns from, as bayesopt models its errors: no progress, 0 cm/s.
+        With two objectives, a point without a cost of transport (it moved less than 1 cm, or
+        failed) tells Ax its speed alone: no number stands for "transported nothing", and its
+        speed already places it off the front (docs/optimizer.md, "Multi-objective").
         The point's cost (its wall time) is kept for EI per second, failed or not."""
         if point.seconds is not None:
             self.costs.append([float(point.params[n]) for n in self.names] + [float(point.seconds)])
@@ -114,7 +143,10 @@ class AxLoop:
         else:
             self.client.mark_trial_failed(trial_index=index, failed_reason=point.reason or "no speed")
             return
-        self.client.complete_trial(trial_index=index, raw_data={OBJECTIVE: value})
+        raw_data = {OBJECTIVE: value}
+        if self.multi_objective and point.mean_speed_cm_s is not None and point.mean_cost_of_transport is not None:
+            raw_data[COST_METRIC] = self.observation(point.mean_cost_of_transport, cost_sem(point))
+        self.client.complete_trial(trial_index=index, raw_data=raw_data)
 
     def abandon(self, index: int, reason: str) -> None:
         """An interrupted trial was never measured: its point is dropped, neither data nor pending.
@@ -141,15 +173,20 @@ class AxLoop:
     def best_model(self) -> ModelBest | None:
         """The sampled point the GP predicts best, with its prediction; None without a model
         (the comparison strategies, or a single trial: its model cannot be cross-validated)."""
-        if self.opt.strategy != "bo":
+        if self.opt.strategy != "bo" or self.multi_objective:  # two objectives: the front instead
             return None
         refit_current_node(self.strategy)  # the model that predicts has seen every trial, the last one too
         try:
             params, prediction, index, _ = self.client.get_best_parameterization(use_model_predictions=True)
         except UnsupportedError:  # a GP trial but fewer than two trials to cross-validate its model on
             return None
-        mean, sem = prediction.get(OBJECTIVE, (None, None))
-        return ModelBest(int(index), self.tuned(params), _finite(mean), _finite(sem))
+        return ModelBest(int(index), self.tuned(params), *predicted(prediction, OBJECTIVE))
+
+    def pareto_front(self, record: OptimizationResult) -> ParetoFront:
+        """The sampled points on the front of speed and cost of transport, as the model predicts them."""
+        refit_current_node(self.strategy)  # the model that predicts has seen every trial (Ax 1.3 does too)
+        front = self.client.get_pareto_frontier(use_model_predictions=True)
+        return front_of(front, record, self.tuned, self.opt.min_speed_cm_s, self.opt.max_cost_of_transport)
 
     def save(self, run_dir: Path) -> Path:
         """The Ax client's snapshot (experiment and generation strategy), loadable with
@@ -159,7 +196,3 @@ class AxLoop:
         self.client.save_to_json_file(str(tmp))
         tmp.replace(path)
         return path
-
-
-def _finite(value: float | None) -> float | None:
-    return float(value) if value is not None and math.isfinite(value) else None

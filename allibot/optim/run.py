@@ -24,6 +24,7 @@ from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, desc
 from allibot.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.interrupts import DeferredInterrupts
+from allibot.optim.pareto import describe_front
 from allibot.optim.record import RunRecord
 from allibot.priors import absolute_sources, describe_prior, prior_of
 from allibot.progress import Progress, format_params, format_speed
@@ -44,7 +45,7 @@ from allibot.results import (
 from allibot.tracking.live import LivePage, LiveState
 from allibot.tracking.mirror import RecordMirror
 from allibot.tracking.mlflow_tracker import MlflowTracker
-from allibot.tracking.plots import convergence_plot, trajectory_plot
+from allibot.tracking.plots import convergence_plot, pareto_plot, trajectory_plot
 from allibot.tracking.store import resolve_uri
 
 TRAJECTORY_DIR = "trajectories"
@@ -152,7 +153,7 @@ class Optimization:
             self.progress.log(
                 f"optimize {cfg.gait.name} on {cfg.terrain.name} {cfg.slope:+g} deg "
                 f"({cfg.backend.name}): K_E={self.budget}, K_S={self.ax.seed_points}, "
-                f"{cfg.optimizer.acquisition}, {self.repeats} repeat(s); run dir {self.run_dir}"
+                f"{self.ax.acquisition}, {self.repeats} repeat(s); run dir {self.run_dir}"
             )
         if self.prior is not None:
             self.progress.log(f"prior: {describe_prior(self.result.prior)}")
@@ -261,22 +262,27 @@ class Optimization:
         )
 
     def _recommend_and_confirm(self) -> None:
-        """The model's best point, then ``optimizer.confirm_repeats`` fresh runs at it.
+        """The model's best point (two objectives: the front, and its fastest point), then
+        ``optimizer.confirm_repeats`` fresh runs at it.
 
         The highest of many noisy means is biased upward (the winner's curse): the
         confirmed speed is the honest figure for the recommended gait (docs/optimizer.md)."""
         self._doing = "recommending a point"
         result = self.result
-        if result.best_model is None:
+        if self.ax.multi_objective:
+            if result.pareto_front is None:
+                self._doing = "finding the Pareto front"
+                result.pareto_front = self.ax.pareto_front(result)
+                self.record.save()
+        elif result.best_model is None:
             result.best_model = self.ax.best_model()
             self.record.save()
         repeats = int(self.cfg.optimizer.confirm_repeats)
         done = result.confirmation is not None and result.confirmation.status != TrialStatus.RUNNING
-        if repeats == 0 or done or (result.best_model is None and result.best is None):
+        recommended = self._recommended()
+        if repeats == 0 or done or recommended is None:
             return
-        source, tuned = (
-            ("best_model", result.best_model.params) if result.best_model else ("best", result.best.params)
-        )
+        source, tuned = recommended
         params = self.experiment.params_with(tuned)
         run_id = self.tracker.start_child("confirmation", params, {"trial": "confirmation", "source": source})
         result.confirmation = Confirmation(params=params, source=source, mlflow_run_id=run_id)
@@ -298,6 +304,18 @@ class Optimization:
             + (f" ± {summary.sem_cm_s:.2f}" if summary.sem_cm_s is not None else "")
             + f" ({reached(summary)} reached)"
         )
+
+    def _recommended(self) -> tuple[str, dict[str, float]] | None:
+        """What is confirmed, and where it comes from: the front's fastest point, else the model's best,
+        else the best observed; None when there is none of them."""
+        result = self.result
+        if result.pareto_front is not None and result.pareto_front.points:
+            return "front", result.pareto_front.points[0].params
+        if result.best_model is not None:
+            return "best_model", result.best_model.params
+        if result.best is not None:
+            return "best", result.best.params
+        return None
 
     def _measure(
         self,
@@ -341,6 +359,8 @@ class Optimization:
         convergence = self.run_dir / "convergence.png"
         baseline = result.baseline.speed_cm_s if result.baseline else None
         plots.append(convergence_plot(result.trials, result.best_so_far(), baseline, convergence))
+        if result.pareto_front is not None:
+            plots.append(pareto_plot(result, self.run_dir / "pareto.png"))
         best = result.best
         if best is not None:
             saved = np.load(self.run_dir / TRAJECTORY_DIR / f"trial-{best.index:03d}.npz")
@@ -363,6 +383,8 @@ class Optimization:
             + (f" ({reached(best)} reached) at {format_params(self.ax.tuned(best.params))}" if best else "")
             + (f"; model's best {format_params(model.params)}" if model else "")
             + (f"; confirmed {format_speed(confirmation.mean_speed_cm_s)}" if confirmation else "")
+            + (f" ({confirmation.source})" if confirmation and result.pareto_front else "")
+            + (f"; {describe_front(result.pareto_front)}" if result.pareto_front else "")
             + f"; baseline {format_speed(baseline)}"
             + (f" ({reached(result.baseline)} reached)" if result.baseline else "")
             + (f"; improvement {factor:.2f}x" if factor else "")

@@ -1,4 +1,5 @@
-"""The generation strategy: K_S Sobol seed points (no centre point), then a GP with K_A."""
+"""The generation strategy: K_S Sobol seed points (no centre point), then a GP with K_A
+(with two objectives, with qLogNEHVI)."""
 
 from __future__ import annotations
 
@@ -17,9 +18,10 @@ from botorch.acquisition import (
     UpperConfidenceBound,
     qLogNoisyExpectedImprovement,
 )
+from botorch.acquisition.multi_objective.logei import qLogNoisyExpectedHypervolumeImprovement
 from botorch.models import SingleTaskGP
 
-from allibot.config.schema import ACQUISITIONS, STRATEGIES
+from allibot.config.schema import ACQUISITIONS, MULTI_OBJECTIVE_ACQUISITION, STRATEGIES
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 from allibot.optim.kernel import kernel_options
 from allibot.optim.prior_gp import PriorGP
@@ -40,6 +42,9 @@ assert tuple(ACQUISITION_CLASSES) == ACQUISITIONS  # the names the config accept
 for _acqf in ACQUISITION_CLASSES.values():
     register_acquisition_function(_acqf)
 register_model(PriorGP)  # likewise for the GP with a prior (optimizer.prior)
+# Two objectives: the log noisy expected hypervolume improvement (Daulton et al. 2021; Ament et al.
+# 2023), Ax's own choice for a few objectives; EI-plus's rule is defined for one objective only.
+register_acquisition_function(qLogNoisyExpectedHypervolumeImprovement)
 
 
 PLUS_ACQUISITIONS = ("ei_plus", "ei_per_second_plus")  # with MATLAB's over-exploitation rule
@@ -82,7 +87,8 @@ def gp_node(
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
 ) -> GenerationNode:
-    """bayesopt's GP (``allibot.optim.kernel``). With ``prior`` (and the search space's
+    """bayesopt's GP (``allibot.optim.kernel``), one per objective; ``acquisition`` one of ACQUISITIONS,
+    or MULTI_OBJECTIVE_ACQUISITION for two objectives. With ``prior`` (and the search space's
     ``bounds``, [low, high] per parameter) also the GP whose mean is the prior's landscape
     (``allibot.optim.prior_gp``); Ax keeps, before every trial, the better of the two."""
     options = kernel_options(dims, priors)
@@ -109,10 +115,12 @@ def gp_node(
         # Before every GP trial Ax fits both and keeps the one whose leave-one-out predictions
         # of this robot's points are the more likely: a prior they contradict is set aside.
         spec = SurrogateSpec(model_configs=[informed, cold], eval_criterion=LOG_LIKELIHOOD, num_folds=None)
-    kwargs = {
-        "surrogate_spec": spec,
-        "botorch_acqf_class": ACQUISITION_CLASSES[acquisition],
-    }
+    acqf_class = (
+        qLogNoisyExpectedHypervolumeImprovement
+        if acquisition == MULTI_OBJECTIVE_ACQUISITION
+        else ACQUISITION_CLASSES[acquisition]
+    )
+    kwargs = {"surrogate_spec": spec, "botorch_acqf_class": acqf_class}
     if acquisition in PLUS_ACQUISITIONS:
         kwargs["acquisition_class"] = ExpectedImprovementPlus
         kwargs["acquisition_options"] = {

@@ -18,6 +18,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import CONF_DIR
+from allibot.config.schema import MULTI_OBJECTIVE_ACQUISITION, SPEED
 from allibot.results import (
     Baseline,
     Confirmation,
@@ -52,6 +53,7 @@ def run_artifacts(run_dir: Path) -> list[Path]:
 def parent_summary(result: OptimizationResult) -> dict[str, float | None]:
     """The parent run's closing metrics (docs/results.md)."""
     best, baseline, confirmation, model = result.best, result.baseline, result.confirmation, result.best_model
+    best_point = result.point(best.index) if best else None
     return {
         "best_speed_cm_s": best.speed_cm_s if best else None,
         "best_reached_goal_fraction": reached_fraction(best) if best else None,
@@ -63,6 +65,10 @@ def parent_summary(result: OptimizationResult) -> dict[str, float | None]:
         "confirmed_speed_cm_s": confirmation.mean_speed_cm_s if confirmation else None,
         "confirmed_sem_cm_s": confirmation.sem_cm_s if confirmation else None,
         "prior_weight": result.prior.weight if result.prior else None,
+        "baseline_cost_of_transport": baseline.mean_cost_of_transport if baseline else None,
+        "best_cost_of_transport": best_point.mean_cost_of_transport if best_point else None,
+        "confirmed_cost_of_transport": confirmation.mean_cost_of_transport if confirmation else None,
+        **(result.pareto_front.extent() if result.pareto_front else {}),
     }
 
 
@@ -108,13 +114,15 @@ class RecordMirror:
     def start_parent(self, **extra_tags: str) -> str | None:
         cfg = self.cfg
         budget = int(cfg.optimizer.max_evaluations)
+        objectives = list(cfg.optimizer.objectives)
         tags = {
             "backend": cfg.backend.name,
             "terrain": cfg.terrain.name,
             "slope_deg": str(cfg.slope),
             "gait": cfg.gait.name,
             "optimizer": cfg.optimizer.name,
-            "acquisition": cfg.optimizer.acquisition,
+            "acquisition": cfg.optimizer.acquisition if objectives == [SPEED] else MULTI_OBJECTIVE_ACQUISITION,
+            "objectives": ",".join(objectives),
             "git_commit": git_commit(),
             "run_dir": str(self.run_dir),
             "mode": "optimize",
@@ -136,7 +144,14 @@ class RecordMirror:
         return self.tracker.start_parent(name, tags, params)
 
     def finish_parent(self) -> None:
-        best = self.result.best
+        best, front = self.result.best, self.result.pareto_front
+        for step, point in enumerate(front.points if front else []):  # the front, fastest first
+            for key, value in (
+                ("front_speed_cm_s", point.predicted_speed_cm_s),
+                ("front_cost_of_transport", point.predicted_cost_of_transport),
+            ):
+                if value is not None:
+                    self.tracker.log_metric(key, value, step)
         self.tracker.finish_parent(
             parent_summary(self.result), best.params if best else None, run_artifacts(self.run_dir)
         )

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from allibot.results import Trial
+from allibot.results import OptimizationResult, Trial
 
 
 def pyplot():
@@ -49,6 +49,41 @@ def convergence_plot(
     ax.set_xlabel("evaluation")
     ax.set_ylabel("speed (cm/s)")
     return saved(plt, fig, ax, path, loc="lower right", fontsize=8)
+
+
+def pareto_plot(result: OptimizationResult, path: Path) -> Path:
+    """Every measured point's mean speed and cost of transport, and the front through the model's
+    predictions at its points (± one standard error)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
+    measured = [t for t in result.completed_trials() if t.mean_cost_of_transport is not None]
+    ax.plot(
+        [t.mean_speed_cm_s for t in measured],
+        [t.mean_cost_of_transport for t in measured],
+        "o",
+        color="0.6",
+        label="trials (measured)",
+    )
+    baseline = result.baseline
+    if baseline is not None and baseline.mean_cost_of_transport is not None:
+        speed, cost = baseline.mean_speed_cm_s, baseline.mean_cost_of_transport
+        ax.plot(speed, cost, "*", ms=11, color="tab:red", label="baseline")
+    front = result.pareto_front.points
+    points = [p for p in front if None not in (p.predicted_speed_cm_s, p.predicted_cost_of_transport)]
+    if points:
+        ax.errorbar(
+            [p.predicted_speed_cm_s for p in points],
+            [p.predicted_cost_of_transport for p in points],
+            xerr=[p.predicted_speed_sem_cm_s or 0.0 for p in points],
+            yerr=[p.predicted_cost_of_transport_sem or 0.0 for p in points],
+            fmt="s-",
+            color="tab:green",
+            capsize=2,
+            label="Pareto front (predicted)",
+        )
+    ax.set_xlabel("speed (cm/s)")
+    ax.set_ylabel("cost of transport")
+    return saved(plt, fig, ax, path, loc="upper left", fontsize=8)
 
 
 def trajectory_plot(
