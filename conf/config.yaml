@@ -38,6 +38,7 @@ hydra:
         seed=<int>               seeds start jitter and the optimizer
         gait.params.<name>=<v>   A_H, A_K, A_B (deg), T (s), phase_lag, body_phase
         optimizer.repeats=<n>    runs averaged per point
+        optimizer.objectives=[speed,cost_of_transport]   the front of speed and cost of transport
 
       Examples:
         python -m allibot mode=evaluate terrain=slip slope=-5 optimizer.repeats=2
