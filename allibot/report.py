@@ -62,8 +62,8 @@ class Tracked:
     def best_cost_of_transport(self) -> float | None:
         """The best trial's mean cost of transport (None in records without energy)."""
         best = self.result.best
-        trial = next((t for t in self.result.trials if best and t.index == best.index), None)
-        return trial.mean_cost_of_transport if trial else None
+        point = self.result.point(best.index) if best else None
+        return point.mean_cost_of_transport if point else None
 
 
 def _completed(result) -> bool:
