@@ -121,6 +121,7 @@ MOO = " ".join(MULTI_OBJECTIVE)
         ("optimizer.objectives=[speed,energy]", "optimizer.objectives"),
         ("optimizer.objectives=[cost_of_transport]", "optimizer.objectives"),
         ("optimizer.objectives=[speed,speed]", "optimizer.objectives"),
+        ("optimizer.objectives=[cost_of_transport,speed]", "optimizer.objectives"),  # one spelling, as documented
         ("optimizer.min_speed_cm_s=3", "optimizer.min_speed_cm_s"),  # a bound of the front, with one objective
         (f"{MOO} optimizer.min_speed_cm_s=3", "optimizer.min_speed_cm_s"),  # Ax needs both bounds
         (f"{MOO} optimizer.max_cost_of_transport=12", "optimizer.max_cost_of_transport"),

@@ -142,9 +142,9 @@ def _validate_objectives(opt: DictConfig) -> None:
     """``[speed]``, or ``[speed, cost_of_transport]``: the front with qLogNEHVI, on the GP alone."""
     objectives = list(opt.objectives)
     _require(
-        objectives in ([SPEED], [SPEED, COST_OF_TRANSPORT], [COST_OF_TRANSPORT, SPEED]),
-        f"optimizer.objectives: {objectives} is not a set of objectives; allowed: [{SPEED}] or "
-        f"[{', '.join(OBJECTIVES)}]",
+        objectives in ([SPEED], [SPEED, COST_OF_TRANSPORT]),
+        f"optimizer.objectives: [{','.join(objectives)}] is not allowed; allowed: [{SPEED}] or "
+        f"[{','.join(OBJECTIVES)}]",
     )
     bounds = ("min_speed_cm_s", "max_cost_of_transport")
     if len(objectives) == 1:
