@@ -37,7 +37,6 @@ from allibot.results import (
     TrialStatus,
 )
 
-OBJECTIVE = SPEED_METRIC
 AX_EXPERIMENT_FILE = "ax_experiment.json"
 
 
@@ -143,7 +142,7 @@ class AxLoop:
         else:
             self.client.mark_trial_failed(trial_index=index, failed_reason=point.reason or "no speed")
             return
-        raw_data = {OBJECTIVE: value}
+        raw_data = {SPEED_METRIC: value}
         if self.multi_objective and point.mean_speed_cm_s is not None and point.mean_cost_of_transport is not None:
             raw_data[COST_METRIC] = self.observation(point.mean_cost_of_transport, cost_sem(point))
         self.client.complete_trial(trial_index=index, raw_data=raw_data)
@@ -180,7 +179,7 @@ class AxLoop:
             params, prediction, index, _ = self.client.get_best_parameterization(use_model_predictions=True)
         except UnsupportedError:  # a GP trial but fewer than two trials to cross-validate its model on
             return None
-        return ModelBest(int(index), self.tuned(params), *predicted(prediction, OBJECTIVE))
+        return ModelBest(int(index), self.tuned(params), *predicted(prediction, SPEED_METRIC))
 
     def pareto_front(self, record: OptimizationResult) -> ParetoFront:
         """The sampled points on the front of speed and cost of transport, as the model predicts them."""
