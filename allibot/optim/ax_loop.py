@@ -57,6 +57,14 @@ def quiet_ax() -> None:
     # thresholds, as documented, and says so on every fit; its MOO utilities copy a tensor it warns about.
     warnings.filterwarnings("ignore", message="Encountered a `MultiObjective` without objective thresholds")
     warnings.filterwarnings("ignore", category=UserWarning, module=r"ax\.generators\.torch\.botorch_moo_utils")
+    # A point without a cost of transport is told with its speed alone, as documented (``tell``):
+    # Ax's client warns of the missing metric on every such point, and again on every resume's replay.
+    logging.getLogger("ax.api.client").addFilter(not_a_partial_data_notice)
+
+
+def not_a_partial_data_notice(record: logging.LogRecord) -> bool:
+    """False for Ax's "marked COMPLETED but missing optimization config metrics" (see ``quiet_ax``)."""
+    return "missing optimization config metrics" not in record.getMessage()
 
 
 class AxLoop:
