@@ -167,6 +167,9 @@ def test_ctrl_c_sends_estop_first(emulator, tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # Ctrl-C's default action, whoever started the tests: a shell's background job (nohup ... &)
+        # ignores SIGINT, its children inherit that, and Python then never raises KeyboardInterrupt.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 60
     while truth(emulator)["state"] != "RUNNING" and time.monotonic() < deadline:
