@@ -200,9 +200,15 @@ def gp_kill_scenarios(acquisitions) -> dict:
     }
 
 
-# The default acquisition in every suite; the others, the same chain, with -m slow.
+# The default acquisition in every suite; the others and the two-objective run, with -m slow.
 DEFAULT_ACQUISITION = OptimizerConfig().acquisition
-SLOW_SCENARIOS = gp_kill_scenarios([a for a in ACQUISITIONS if a != DEFAULT_ACQUISITION])
+SLOW_SCENARIOS = {
+    **gp_kill_scenarios([a for a in ACQUISITIONS if a != DEFAULT_ACQUISITION]),
+    # qLogNEHVI on two GPs: the longest chain (about 95 s on one core), so with the other acquisitions.
+    "kills_in_a_gp_trial_and_the_confirmation[multi_objective]": (
+        kills_in_a_gp_trial_and_the_confirmation_of_a_multi_objective_run
+    ),
+}
 SCENARIOS = {
     **gp_kill_scenarios([DEFAULT_ACQUISITION]),
     "kills_at_baseline_seed_point_unclosed_child_confirmation_and_summary": (
@@ -213,9 +219,6 @@ SCENARIOS = {
         for name in ("sobol", "random")
     },
     "external_kill_seen_in_the_record": an_external_kill_seen_in_the_record_during_a_gp_trial,
-    "kills_in_a_gp_trial_and_the_confirmation[multi_objective]": (
-        kills_in_a_gp_trial_and_the_confirmation_of_a_multi_objective_run
-    ),
     "unexpected_error": an_unexpected_error_is_one_line_keeps_the_record_and_resumes,
 }
 
