@@ -156,6 +156,16 @@ INCUMBENTS = ("posterior_mean", "observed")  # best posterior mean at the sample
 NOISE_MODELS = ("fitted", "measured")  # one homoscedastic noise level fitted, or each point's SEM
 
 
+def is_multi_objective(optimizer: Any) -> bool:
+    """``optimizer.objectives`` holds the cost of transport besides the speed."""
+    return COST_OF_TRANSPORT in optimizer.objectives
+
+
+def acquisition_in_use(optimizer: Any) -> str:
+    """What chooses the GP's points: ``optimizer.acquisition``, or qLogNEHVI with two objectives."""
+    return MULTI_OBJECTIVE_ACQUISITION if is_multi_objective(optimizer) else str(optimizer.acquisition)
+
+
 @dataclass
 class GuidanceConfig:
     kp_body: float = 1.0  # deg of body offset per deg of error

@@ -12,7 +12,7 @@ from ax.exceptions.core import UnsupportedError
 from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
-from allibot.config.schema import MULTI_OBJECTIVE_ACQUISITION
+from allibot.config.schema import acquisition_in_use, is_multi_objective
 from allibot.logs import adopt_library_loggers
 from allibot.optim.ax_private import fitted_model, refit_current_node, set_acquisition_options
 from allibot.optim.objectives import (
@@ -21,7 +21,6 @@ from allibot.optim.objectives import (
     ax_bounds,
     ax_objective,
     cost_sem,
-    is_multi_objective,
     predicted,
 )
 from allibot.optim.pareto import front_of
@@ -82,7 +81,7 @@ class AxLoop:
         )
         self.multi_objective = is_multi_objective(self.opt)
         # What chooses the GP's points (the start line and the parent run's tag say it too).
-        self.acquisition = MULTI_OBJECTIVE_ACQUISITION if self.multi_objective else str(self.opt.acquisition)
+        self.acquisition = acquisition_in_use(self.opt)
         self.client.configure_optimization(
             objective=ax_objective(self.opt), outcome_constraints=ax_bounds(self.opt) or None
         )

@@ -11,16 +11,12 @@ import math
 import numpy as np
 from omegaconf import DictConfig
 
-from allibot.config.schema import COST_OF_TRANSPORT
+from allibot.config.schema import is_multi_objective
 from allibot.results import PointSummary
 
 # The Ax metrics, named as the record names the points' means.
 SPEED_METRIC = "speed_cm_s"
 COST_METRIC = "cost_of_transport"
-
-
-def is_multi_objective(opt: DictConfig) -> bool:
-    return COST_OF_TRANSPORT in opt.objectives
 
 
 def ax_objective(opt: DictConfig) -> str:

@@ -18,7 +18,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import CONF_DIR
-from allibot.config.schema import MULTI_OBJECTIVE_ACQUISITION, SPEED
+from allibot.config.schema import acquisition_in_use
 from allibot.results import (
     Baseline,
     Confirmation,
@@ -114,15 +114,14 @@ class RecordMirror:
     def start_parent(self, **extra_tags: str) -> str | None:
         cfg = self.cfg
         budget = int(cfg.optimizer.max_evaluations)
-        objectives = list(cfg.optimizer.objectives)
         tags = {
             "backend": cfg.backend.name,
             "terrain": cfg.terrain.name,
             "slope_deg": str(cfg.slope),
             "gait": cfg.gait.name,
             "optimizer": cfg.optimizer.name,
-            "acquisition": cfg.optimizer.acquisition if objectives == [SPEED] else MULTI_OBJECTIVE_ACQUISITION,
-            "objectives": ",".join(objectives),
+            "acquisition": acquisition_in_use(cfg.optimizer),
+            "objectives": ",".join(cfg.optimizer.objectives),
             "git_commit": git_commit(),
             "run_dir": str(self.run_dir),
             "mode": "optimize",
