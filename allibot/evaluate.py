@@ -1,15 +1,17 @@
-"""``mode=evaluate``: run ``gait.params`` ``optimizer.repeats`` times and report the speeds."""
+"""``mode=evaluate``: run ``gait.params`` ``optimizer.repeats`` times and report the speeds; with
+``evaluate.from_run=<contextual run>``, run the gait that run's model recommends at ``slope``."""
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 from omegaconf import DictConfig
 
 from allibot.episode import EpisodeResult
 from allibot.experiment import Experiment
-from allibot.progress import Progress, format_speed
-from allibot.results import RESULT_FILE, EvaluateResult, Header, save_result
+from allibot.progress import Progress, format_params, format_speed
+from allibot.results import CONFIG_FILE, RESULT_FILE, EvaluateResult, Header, save_result
 
 
 def describe(result: EpisodeResult) -> str:
@@ -17,8 +19,45 @@ def describe(result: EpisodeResult) -> str:
     return f"{result.status}, {format_speed(result.speed_cm_s)}, {result.travel_time_s:.1f} s{detail}"
 
 
+def recommended_config(cfg: DictConfig, progress: Progress) -> tuple[DictConfig, float | None]:
+    """``evaluate.from_run``: the contextual run's own config (its robot, terrain, gait, backend and
+    course) at this command's ``slope``, ``seed`` and ``optimizer.repeats``, with ``gait.params``
+    the gait its model recommends there, and the speed it predicts. A slope the run recommended
+    for at its end gets that recommendation (the record's); any other, the posterior mean's
+    maximiser of its GP, rebuilt from the record and refitted (docs/optimizer.md, "Context")."""
+    from allibot.config.compose import load_saved_config
+    from allibot.optim.ax_loop import AxLoop
+    from allibot.optim.record import RunRecord
+
+    source = Path(str(cfg.evaluate.from_run)).resolve()
+    run_cfg = load_saved_config(source / CONFIG_FILE)
+    record = RunRecord.load(source).result
+    slope = float(cfg.slope)
+    recorded = record.context.recommendation_at(slope)
+    if recorded is not None:
+        tuned, predicted, how = recorded.params, recorded.predicted_speed_cm_s, "as recorded"
+    else:
+        loop = AxLoop(run_cfg)
+        loop.replay(record)
+        ((tuned, predicted, _),) = loop.recommend([slope], record)
+        how = f"from its GP over {len(record.completed_trials())} trials"
+    evaluated = copy.deepcopy(run_cfg)
+    evaluated.mode, evaluated.slope, evaluated.seed = "evaluate", slope, cfg.seed
+    evaluated.optimizer.repeats = cfg.optimizer.repeats
+    for name, value in tuned.items():
+        evaluated.gait.params[name] = float(value)
+    progress.log(
+        f"{source} recommends at {slope:+g} deg ({how}): {format_params(tuned)}, "
+        f"predicted {format_speed(predicted)}"
+    )
+    return evaluated, predicted
+
+
 def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = None) -> EvaluateResult:
     progress = progress or Progress()
+    from_run, predicted = cfg.evaluate.from_run, None
+    if from_run is not None:
+        cfg, predicted = recommended_config(cfg, progress)
     repeats = int(cfg.optimizer.repeats)
     experiment = Experiment(cfg)
     try:
@@ -37,6 +76,8 @@ def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = Non
     result = EvaluateResult.of(
         Header.from_config(cfg), point.summary(), point.reached_goal, [e.reason for e in point.episodes]
     )
+    if from_run is not None:
+        result.from_run, result.predicted_speed_cm_s = str(Path(str(from_run)).resolve()), predicted
     save_result(run_dir / RESULT_FILE, result)
     progress.log(
         f"mean speed {format_speed(point.mean_speed_cm_s)}, reached goal {sum(point.reached_goal)}/{repeats}; "

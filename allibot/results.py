@@ -108,6 +108,9 @@ class Trial(PointSummary):
     status: TrialStatus = TrialStatus.RUNNING
     generator: str = ""  # Sobol | GP | Random
     mlflow_run_id: str | None = None
+    # optimizer.context=slope: the slope this trial ran at (chosen by the schedule, not by Ax);
+    # left out of the JSON without a context (``OMITTED_WHEN_NULL``).
+    slope_deg: float | None = None
 
 
 @dataclass
@@ -195,6 +198,32 @@ class Confirmation(PointSummary):
 
 
 @dataclass
+class ContextRecommendation:
+    """A contextual run's gait for one slope: the maximiser of the refitted GP's posterior mean with
+    the slope fixed, and the fresh runs that confirm it there."""
+
+    slope_deg: float
+    params: dict[str, float]  # the tuned parameters
+    predicted_speed_cm_s: float | None
+    predicted_sem_cm_s: float | None
+    confirmation: Confirmation | None = None  # optimizer.confirm_repeats runs at this slope; null until run
+
+
+@dataclass
+class ContextResult:
+    """``optimizer.context``: what the one optimization across contexts observed and recommends."""
+
+    name: str  # the context, e.g. slope
+    range: list[float] = field(default_factory=list)  # [low, high]: the model's domain in the context
+    schedule: list[float] = field(default_factory=list)  # the values the trials visit in turn
+    # One per distinct schedule value, ascending, written once the budget is spent.
+    recommendations: list[ContextRecommendation] = field(default_factory=list)
+
+    def recommendation_at(self, value: float) -> ContextRecommendation | None:
+        return next((r for r in self.recommendations if r.slope_deg == value), None)
+
+
+@dataclass
 class PriorSource:
     """One earlier optimization whose points inform this one (``optimizer.prior``)."""
 
@@ -237,6 +266,7 @@ class OptimizationResult:
     confirmation: Confirmation | None = None
     prior: Prior | None = None  # optimizer.prior: the earlier runs that informed the GP
     pareto_front: ParetoFront | None = None  # two objectives: the front, once the budget is spent
+    context: ContextResult | None = None  # optimizer.context: left out of the JSON without one
 
     def point(self, index: int) -> PointSummary | None:
         """The measured point with Ax trial ``index``: the baseline (0) or a trial."""
@@ -268,6 +298,10 @@ class EvaluateResult(EnergyMeasurement):
     episode_statuses: list[str]
     reasons: list[str]
     retried_reasons: list[str] = field(default_factory=list)  # failed runs that were run again
+    # evaluate.from_run: the contextual run whose model recommended params at this slope, and what it
+    # predicted there; both left out of the JSON otherwise (``OMITTED_WHEN_NULL``).
+    from_run: str | None = None
+    predicted_speed_cm_s: float | None = None
 
     @classmethod
     def of(
@@ -287,9 +321,24 @@ Result = OptimizationResult | EvaluateResult
 _LEGACY_KEYS = {"statuses": "episode_statuses"}  # evaluate's spelling before the record was typed
 
 
+# Keys only a contextual run (or an evaluation of one) writes: null, they are left out, so every
+# other record is byte for byte what it was before contexts existed.
+OMITTED_WHEN_NULL = ("context", "slope_deg", "from_run", "predicted_speed_cm_s")
+
+
+def _without_null_context(data: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in data.items() if not (k in OMITTED_WHEN_NULL and v is None)}
+
+
 def to_json(result: Result) -> dict[str, Any]:
     data = asdict(result)
-    return {**data.pop("header"), **data}
+    header = data.pop("header")
+    if isinstance(result, OptimizationResult):
+        data["trials"] = [_without_null_context(t) for t in data["trials"]]
+        data = _without_null_context(data)
+    elif result.from_run is None:
+        data = _without_null_context(data)
+    return {**header, **data}
 
 
 def _field_names(cls: type) -> set[str]:
@@ -314,12 +363,17 @@ def from_json(data: dict[str, Any]) -> Result:
         baseline = _build(Baseline, {**baseline, "status": TrialStatus(baseline.get("status", "completed"))})
     best = _build(Best, body["best"]) if body.get("best") else None
     best_model = _build(ModelBest, body["best_model"]) if body.get("best_model") else None
-    confirmation = body.get("confirmation")
-    if confirmation is not None:
-        confirmation = _build(Confirmation, {**confirmation, "status": TrialStatus(confirmation["status"])})
+    confirmation = _confirmation(body.get("confirmation"))
     prior = body.get("prior")
     if prior is not None:
         prior = _build(Prior, {**prior, "sources": [_build(PriorSource, s) for s in prior.get("sources", [])]})
+    context = body.get("context")
+    if context is not None:
+        recommendations = [
+            _build(ContextRecommendation, {**r, "confirmation": _confirmation(r.get("confirmation"))})
+            for r in context.get("recommendations", [])
+        ]
+        context = _build(ContextResult, {**context, "recommendations": recommendations})
     front = body.get("pareto_front")
     if front is not None:
         front = _build(ParetoFront, {**front, "points": [_build(FrontPoint, p) for p in front.get("points", [])]})
@@ -336,8 +390,15 @@ def from_json(data: dict[str, Any]) -> Result:
             "confirmation": confirmation,
             "prior": prior,
             "pareto_front": front,
+            "context": context,
         },
     )
+
+
+def _confirmation(data: dict[str, Any] | None) -> Confirmation | None:
+    if data is None:
+        return None
+    return _build(Confirmation, {**data, "status": TrialStatus(data["status"])})
 
 
 def _with_speed(data: dict[str, Any]) -> dict[str, Any]:

@@ -10,6 +10,7 @@ water's in ``allibot.physics.water``.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -146,6 +147,38 @@ class OptimizerConfig:
     # slower or costlier than these are outside the region the optimizer searches and reports.
     min_speed_cm_s: float | None = None
     max_cost_of_transport: float | None = None
+    # One model across a context the optimizer observes but does not choose (docs/optimizer.md,
+    # "Context"): null (one optimization per slope, the thesis's way) or one of CONTEXTS. With
+    # ``slope`` the GP is over (gait, slope); each trial runs at the schedule's next slope.
+    context: str | None = None
+    context_range: list[float] = field(default_factory=lambda: [-5.0, 5.0])  # [low, high], degrees
+    # The slopes the trials run at, in turn (round-robin); null: every whole degree of the range, ascending.
+    context_schedule: list[float] | None = None
+
+
+# optimizer.context: what a contextual optimization observes per trial.
+SLOPE_CONTEXT = "slope"
+CONTEXTS = (SLOPE_CONTEXT,)
+CONTEXT_KEYS = ("context", "context_range", "context_schedule")  # left out of a run without a context
+
+
+def context_schedule(optimizer: Any) -> list[float]:
+    """The slopes a contextual run's trials visit in turn: ``optimizer.context_schedule``, or every
+    whole degree of ``optimizer.context_range``, ascending."""
+    if optimizer.context_schedule is not None:
+        return [float(s) for s in optimizer.context_schedule]
+    low, high = (float(v) for v in optimizer.context_range)
+    return [float(s) for s in range(math.ceil(low), math.floor(high) + 1)]
+
+
+def recorded_optimizer(optimizer: Any) -> dict[str, Any]:
+    """The optimizer settings as the record and the MLflow parent keep them: without a context, the
+    context keys are left out, so such a run's record is what it was before contexts existed."""
+    settings = OmegaConf.to_container(optimizer, resolve=True)
+    if settings.get("context") is None:
+        for key in CONTEXT_KEYS:
+            settings.pop(key, None)
+    return settings
 
 
 # The option names the optimizer implements (allibot/optim/strategy.py maps each to its code).
@@ -220,6 +253,15 @@ class CalibrateConfig:
 
 
 @dataclass
+class EvaluateConfig:
+    """``mode=evaluate`` of a finished contextual optimization's recommendation (docs/optimizer.md, "Context")."""
+
+    # A run dir of an optimization with optimizer.context=slope: its model recommends the gait at
+    # ``slope``, which is then run; null: run gait.params.
+    from_run: str | None = None
+
+
+@dataclass
 class AllibotConfig:
     mode: str = "optimize"
     seed: int = 0
@@ -235,6 +277,7 @@ class AllibotConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     calibrate: CalibrateConfig = field(default_factory=CalibrateConfig)
+    evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
 
 
 def seed_points_for(max_evaluations: int) -> int:

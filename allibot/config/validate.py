@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.schema import (
     ACQUISITIONS,
+    CONTEXTS,
     COST_OF_TRANSPORT,
     INCUMBENTS,
     NOISE_MODELS,
@@ -13,6 +17,7 @@ from allibot.config.schema import (
     SPEED,
     STRATEGIES,
     OptimizerConfig,
+    context_schedule,
 )
 from allibot.errors import ConfigError
 from allibot.results import read_mode
@@ -50,7 +55,9 @@ def validate(cfg: DictConfig) -> None:
             _require(water[key] > 0, f"terrain.water.{key}: {water[key]} must be > 0")
     _validate_gait(cfg)
     _validate_optimizer(cfg.optimizer)
+    _validate_context(cfg)
     _validate_resume(cfg)
+    _validate_evaluate_from_run(cfg)
     _validate_tracking(cfg.tracking)
     _validate_task(cfg.task)
     _validate_robot(cfg.robot)
@@ -176,6 +183,95 @@ def _validate_objectives(opt: DictConfig) -> None:
             opt.max_cost_of_transport > 0,
             f"optimizer.max_cost_of_transport: {opt.max_cost_of_transport} must be > 0",
         )
+
+
+def _validate_context(cfg: DictConfig) -> None:
+    """``optimizer.context=slope``: one GP over (gait, slope), the schedule's slopes within its range, the
+    baseline's ``slope`` too; single-objective, on the GP, without a prior, on a simulated land floor."""
+    from allibot.backends.config import RobotBackendConfig
+
+    opt = cfg.optimizer
+    if opt.context is None:
+        return
+    _require(
+        opt.context in CONTEXTS,
+        f"optimizer.context: '{opt.context}' is unknown; allowed: {', '.join(CONTEXTS)} (or null)",
+    )
+    with_context = f"with optimizer.context={opt.context}"
+    _require(
+        list(opt.objectives) == [SPEED],
+        f"optimizer.objectives: [{','.join(opt.objectives)}] is not supported {with_context}; allowed: [{SPEED}]",
+    )
+    _require(opt.prior is None, f"optimizer.prior: models one slope's speed; not {with_context}")
+    _require(
+        opt.strategy == "bo",
+        f"optimizer.strategy: '{opt.strategy}' has no model to recommend a gait per slope; "
+        f"{with_context} allowed: bo (the GP)",
+    )
+    _require(
+        cfg.terrain.water is None,
+        f"optimizer.context: {opt.context} on water, whose surface is level; allowed on the land terrains",
+    )
+    _require(
+        OmegaConf.get_type(cfg.backend) is not RobotBackendConfig,
+        f"optimizer.context: {opt.context} changes the floor every trial, which a robot cannot; "
+        "allowed with backend=mujoco or backend=pybullet",
+    )
+    bounds = list(opt.context_range)
+    _require(
+        len(bounds) == 2 and -MAX_SLOPE_DEG <= bounds[0] < bounds[1] <= MAX_SLOPE_DEG,
+        f"optimizer.context_range: {bounds} is not allowed; allowed: [low, high] degrees with "
+        f"-{MAX_SLOPE_DEG:g} <= low < high <= {MAX_SLOPE_DEG:g}",
+    )
+    low, high = bounds
+    schedule = context_schedule(opt)
+    outside = [s for s in schedule if not low <= s <= high]
+    _require(
+        bool(schedule) and not outside,
+        f"optimizer.context_schedule: {outside[0] if outside else '[]'} is not allowed; allowed: slopes in "
+        f"optimizer.context_range [{low:g}, {high:g}]",
+    )
+    _require(
+        low <= cfg.slope <= high,
+        f"slope: {cfg.slope:g} (where the baseline runs) is outside optimizer.context_range [{low:g}, {high:g}]; "
+        f"allowed: {low:g} to {high:g} degrees",
+    )
+
+
+def _validate_evaluate_from_run(cfg: DictConfig) -> None:
+    """``evaluate.from_run``: a finished contextual optimization, asked for a slope in its range."""
+    from allibot.results import RESULT_FILE
+
+    source = cfg.evaluate.from_run
+    if source is None:
+        return
+    key = "evaluate.from_run"
+    _require(cfg.mode == "evaluate", f"{key}: asks a contextual run for its gait; needs mode=evaluate")
+    path = Path(str(source)) / RESULT_FILE
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        record = None
+    _require(
+        isinstance(record, dict) and record.get("mode") == "optimize",
+        f"{key}: '{source}' holds no optimization run (no result.json with mode optimize)",
+    )
+    context = record.get("context")
+    _require(
+        context is not None,
+        f"{key}: '{source}' is not a contextual optimization; allowed: a run with optimizer.context=slope",
+    )
+    _require(
+        record.get("status") == "completed",
+        f"{key}: '{source}' has not finished ({record.get('status')}); allowed: a completed run "
+        f"(resume it first: python -m allibot resume={source})",
+    )
+    low, high = context["range"]
+    _require(
+        low <= cfg.slope <= high,
+        f"slope: {cfg.slope:g} is outside the range '{source}' was optimized over; "
+        f"allowed: {low:g} to {high:g} degrees",
+    )
 
 
 def _validate_prior(opt: DictConfig) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from pathlib import Path
 
@@ -14,7 +15,13 @@ from omegaconf import DictConfig
 
 from allibot.config.schema import acquisition_in_use, is_multi_objective
 from allibot.logs import adopt_library_loggers
-from allibot.optim.ax_private import fitted_model, refit_current_node, set_acquisition_options
+from allibot.optim.ax_private import (
+    fitted_model,
+    refit_current_node,
+    refit_node,
+    set_acquisition_options,
+)
+from allibot.optim.context import CONTEXT_PARAMETER, posterior_mean_maximiser
 from allibot.optim.objectives import (
     COST_METRIC,
     SPEED_METRIC,
@@ -68,15 +75,33 @@ def not_a_partial_data_notice(record: logging.LogRecord) -> bool:
 
 class AxLoop:
     """``prior``: the earlier runs' points (``optimizer.prior``); the GP's mean is then their
-    landscape, and ``optimizer.prior_seed_points`` Sobol points replace ``seed_points``."""
+    landscape, and ``optimizer.prior_seed_points`` Sobol points replace ``seed_points``.
+
+    With ``optimizer.context=slope`` the experiment has one more range parameter, ``slope_deg`` over
+    ``optimizer.context_range``, which every trial fixes (``next_trial``) and the record keeps
+    (``allibot.optim.context``); the tuned names stay the gait's."""
 
     def __init__(self, cfg: DictConfig, prior: PriorPoints | None = None) -> None:
         quiet_ax()
         self.opt = cfg.optimizer
         space = {name: (float(lo), float(hi)) for name, (lo, hi) in cfg.gait.search_space.items()}
+        self.space = space
+        self.seed = int(cfg.seed)
+        self.contextual = self.opt.context is not None
+        self.baseline_slope_deg = float(cfg.slope)  # where the baseline runs, with a context too
+        context = (
+            [
+                RangeParameterConfig(
+                    name=CONTEXT_PARAMETER, parameter_type="float", bounds=tuple(self.opt.context_range)
+                )
+            ]
+            if self.contextual
+            else []
+        )
         self.client = Client(random_seed=int(cfg.seed))
         self.client.configure_experiment(
-            parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=b) for n, b in space.items()],
+            parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=b) for n, b in space.items()]
+            + context,
             name=f"allibot-{cfg.gait.name}-{cfg.terrain.name}",
         )
         self.multi_objective = is_multi_objective(self.opt)
@@ -91,7 +116,7 @@ class AxLoop:
             self.opt.strategy,
             self.acquisition,
             self.seed_points,
-            len(space),
+            len(space) + len(context),  # the kernel's length-scale prior scales with every input
             int(cfg.seed),
             float(self.opt.exploration_ratio),
             self.opt.incumbent,
@@ -116,15 +141,25 @@ class AxLoop:
     def tuned(self, params: dict[str, float]) -> dict[str, float]:
         return {n: float(params[n]) for n in self.names}
 
-    def attach_baseline(self, point: PointSummary) -> None:
-        self.tell(self.client.attach_baseline(parameters=self.tuned(point.params)), point)
+    def _ax_parameters(self, params: dict[str, float], slope_deg: float | None) -> dict[str, float]:
+        """A point as Ax knows it: the tuned names, and the slope with a context."""
+        tuned = self.tuned(params)
+        return {**tuned, CONTEXT_PARAMETER: float(slope_deg)} if self.contextual else tuned
 
-    def next_trial(self) -> tuple[int, dict[str, float], str]:
-        """The next trial's index, tuned parameters, and the node that generated it (Sobol, GP ...)."""
+    def attach_baseline(self, point: PointSummary) -> None:
+        slope = self.baseline_slope_deg
+        self.tell(
+            self.client.attach_baseline(parameters=self._ax_parameters(point.params, slope)), point, "", slope
+        )
+
+    def next_trial(self, slope_deg: float | None = None) -> tuple[int, dict[str, float], str]:
+        """The next trial's index, tuned parameters, and the node that generated it (Sobol, GP ...).
+        With a context, ``slope_deg`` is fixed: Ax chooses the gait for that slope."""
         if self.opt.acquisition == PER_SECOND and self.opt.strategy == "bo":
             set_acquisition_options(self.strategy, GP_NODE, costs=list(self.costs))
-        ((index, params),) = self.client.get_next_trials(max_trials=1).items()
-        return index, {k: float(v) for k, v in params.items()}, self.strategy.current_node_name
+        fixed = {CONTEXT_PARAMETER: float(slope_deg)} if self.contextual else None
+        ((index, params),) = self.client.get_next_trials(max_trials=1, fixed_parameters=fixed).items()
+        return index, self.tuned(params), self.strategy.current_node_name
 
     def prior_weight(self) -> float | None:
         """The weight the GP last gave the prior's landscape: 0 when the cold GP was chosen over
@@ -132,16 +167,18 @@ class AxLoop:
         model = fitted_model(self.strategy, GP_NODE) if self.prior is not None else None
         return None if model is None else prior_weight(model) or 0.0
 
-    def tell(self, index: int, point: PointSummary, generator: str = "") -> None:
+    def tell(self, index: int, point: PointSummary, generator: str = "", slope_deg: float | None = None) -> None:
         """A measured point, or a failed one: a failed seed point is replaced (Ax ``FAILED``, so
         the GP starts from K_S points with data, as MATLAB's does); a failed GP point is an
         outcome the GP learns from, as bayesopt models its errors: no progress, 0 cm/s.
         With two objectives, a point without a cost of transport (it moved less than 1 cm, or
         failed) tells Ax its speed alone: no number stands for "transported nothing", and its
         speed already places it off the front (docs/optimizer.md, "Multi-objective").
-        The point's cost (its wall time) is kept for EI per second, failed or not."""
+        The point's cost (its wall time) is kept for EI per second, failed or not (with a context, at
+        its ``slope_deg``: the timing GP has the GP's inputs)."""
         if point.seconds is not None:
-            self.costs.append([float(point.params[n]) for n in self.names] + [float(point.seconds)])
+            where = list(self._ax_parameters(point.params, slope_deg).values())
+            self.costs.append(where + [float(point.seconds)])
         if point.mean_speed_cm_s is not None:
             value = self.observation(point.mean_speed_cm_s, point.sem_cm_s)
         elif generator == GP_NODE:
@@ -169,17 +206,17 @@ class AxLoop:
         """Rebuild the experiment from the record: same trials, same order, same indices."""
         self.attach_baseline(record.baseline)
         for trial in record.trials:
-            index = self.client.attach_trial(parameters=self.tuned(trial.params))
+            index = self.client.attach_trial(parameters=self._ax_parameters(trial.params, trial.slope_deg))
             if trial.status == TrialStatus.ABANDONED:
                 self.abandon(index, trial.reason or "interrupted")
             else:
-                self.tell(index, trial, trial.generator)
+                self.tell(index, trial, trial.generator, trial.slope_deg)
             trial.index = index
 
     def best_model(self) -> ModelBest | None:
         """The sampled point the GP predicts best, with its prediction; None without a model
         (the comparison strategies, or a single trial: its model cannot be cross-validated)."""
-        if self.opt.strategy != "bo" or self.multi_objective:  # two objectives: the front instead
+        if self.opt.strategy != "bo" or self.multi_objective or self.contextual:  # the front, or one per slope
             return None
         refit_current_node(self.strategy)  # the model that predicts has seen every trial, the last one too
         try:
@@ -187,6 +224,30 @@ class AxLoop:
         except UnsupportedError:  # a GP trial but fewer than two trials to cross-validate its model on
             return None
         return ModelBest(int(index), self.tuned(params), *predicted(prediction, SPEED_METRIC))
+
+    def recommend(
+        self, slopes: list[float], record: OptimizationResult
+    ) -> list[tuple[dict[str, float], float | None, float | None]]:
+        """With a context, per slope: the tuned parameters the GP, refitted on every trial, predicts
+        fastest there (the posterior mean's maximiser, the slope fixed), with the predicted mean and
+        standard error. Every measured gait (baseline and trials, at any slope) is a candidate too."""
+        from ax.core.observation import ObservationFeatures
+
+        adapter = refit_node(self.strategy, GP_NODE)  # once: it has seen every trial, the last one too
+
+        def predict(points: list[dict[str, float]]) -> list[tuple[float | None, float | None]]:
+            means, covariances = adapter.predict(
+                observation_features=[ObservationFeatures(parameters=p) for p in points]
+            )
+            speed, variance = means[SPEED_METRIC], covariances[SPEED_METRIC][SPEED_METRIC]
+            return [
+                predicted({SPEED_METRIC: (m, math.sqrt(v) if v >= 0 else math.nan)}, SPEED_METRIC)
+                for m, v in zip(speed, variance, strict=True)
+            ]
+
+        measured = ([record.baseline] if record.baseline else []) + list(record.completed_trials())
+        sampled = [p.params for p in measured]
+        return [posterior_mean_maximiser(predict, self.space, s, sampled, self.seed) for s in slopes]
 
     def pareto_front(self, record: OptimizationResult) -> ParetoFront:
         """The sampled points on the front of speed and cost of transport, as the model predicts them."""

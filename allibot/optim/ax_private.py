@@ -70,6 +70,19 @@ def refit_current_node(strategy: GenerationStrategy) -> None:
     strategy._curr._fit(experiment=strategy.experiment)
 
 
+def refit_node(strategy: GenerationStrategy, node: str) -> Any:
+    """The named node's adapter, its model fitted now on every trial with data (its ``predict`` is
+    Ax's, in the experiment's units).
+
+    ``Client.predict`` predicts with the *current* node, which after a replay (resume,
+    ``evaluate.from_run``) is still the Sobol node until the next ``gen``; a contextual
+    run's recommendations need the GP, whatever generated the last trial."""
+    generation_node = strategy.nodes_by_name[node]
+    generation_node._fit(experiment=strategy.experiment)
+    (spec,) = generation_node.generator_specs
+    return spec._fitted_adapter
+
+
 def set_acquisition_options(strategy: GenerationStrategy, node: str, **options: Any) -> None:
     """Add ``options`` to the acquisition options the GP node's generator is built with.
 

@@ -54,6 +54,22 @@ def best_posterior_mean(model: Model, x_observed: torch.Tensor) -> float:
         return float(model.posterior(x_observed).mean.max())
 
 
+def at_fixed_features(
+    x_observed: torch.Tensor | None, fixed_features: dict[int, float] | None
+) -> torch.Tensor | None:
+    """The sampled points with the fixed features (a context: the trial's slope) set to their values.
+
+    With ``optimizer.context=slope`` the incumbent is the best the model predicts *at this trial's
+    slope* among the sampled gaits: improving on the fastest point of another slope would compare
+    a climb with a descent. Without fixed features, the sampled points as they are."""
+    if not fixed_features or x_observed is None:
+        return x_observed
+    moved = x_observed.clone()
+    for column, value in fixed_features.items():
+        moved[..., column] = value
+    return moved
+
+
 def posterior_and_noise_std(model: Model, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """σ_Q(x) of the latent function and the observation-noise σ, on the model's output scale."""
     with torch.no_grad():
@@ -133,10 +149,12 @@ class ExpectedImprovementPlus(Acquisition):
         if cost is not None:
             logger.info("EI per second: timing GP fitted on %d measured point(s)", self.costs_used)
 
+        incumbent_at = at_fixed_features(self.X_observed, kwargs.get("fixed_features"))
+
         def choose(model: Model):
             extra = {}
             if self.options.get("incumbent", "posterior_mean") == "posterior_mean" and n_observed:
-                extra["best_f"] = best_posterior_mean(model, self.X_observed)
+                extra["best_f"] = best_posterior_mean(model, incumbent_at)
             per_second = None if cost is None else (lambda log_ei: PerSecond(log_ei, cost))
             with acquisition_on(self, model, wrap=per_second, **extra):
                 return super(ExpectedImprovementPlus, self).optimize(n, search_space_digest, **kwargs)

@@ -69,8 +69,16 @@ class RunRecord:
         baseline = [self.result.baseline] if self.result.baseline else []
         return baseline + [t for t in self.trials if t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)]
 
-    def begin_trial(self, index: int, params: dict[str, float], generator: str, run_id: str | None) -> Trial:
-        trial = Trial(params=params, index=index, generator=generator, mlflow_run_id=run_id)
+    def begin_trial(
+        self,
+        index: int,
+        params: dict[str, float],
+        generator: str,
+        run_id: str | None,
+        slope_deg: float | None = None,
+    ) -> Trial:
+        """``slope_deg``: with a context, the slope the trial runs at (in the record before its first run)."""
+        trial = Trial(params=params, index=index, generator=generator, mlflow_run_id=run_id, slope_deg=slope_deg)
         self.trials.append(trial)
         self.save()
         return trial
@@ -94,7 +102,11 @@ class RunRecord:
         self.save()
 
     def _update_best(self) -> None:
-        done = self.result.completed_trials()
+        # With a context, the trials at the baseline's slope: the improvement factor compares like
+        # with like (a descent is faster than the baseline's floor whatever the gait); per slope,
+        # the run's recommendations say the rest.
+        slope = self.result.header.slope_deg
+        done = [t for t in self.result.completed_trials() if t.slope_deg is None or t.slope_deg == slope]
         if not done:
             return
         # Reaching the goal first: a fast point that times out is not better than one that arrives.

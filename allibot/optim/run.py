@@ -10,6 +10,7 @@ unexpected error does the same in one line, with the traceback in the run's log.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -18,11 +19,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from allibot.backends.base import Observation
 from allibot.config.compose import load_saved_config
+from allibot.config.schema import context_schedule, recorded_optimizer
 from allibot.config.validate import validate
 from allibot.episode import EpisodeResult, task_from
 from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
 from allibot.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
+from allibot.optim.context import recommended_slopes, slope_for
 from allibot.optim.interrupts import DeferredInterrupts
 from allibot.optim.pareto import describe_front
 from allibot.optim.record import RunRecord
@@ -34,6 +37,8 @@ from allibot.results import (
     LOG_FILE,
     Best,
     Confirmation,
+    ContextRecommendation,
+    ContextResult,
     Header,
     OptimizationResult,
     PointSummary,
@@ -86,15 +91,24 @@ class Optimization:
             self.record = RunRecord.start(
                 run_dir,
                 Header.from_config(cfg),
-                optimizer=OmegaConf.to_container(cfg.optimizer, resolve=True),
+                optimizer=recorded_optimizer(cfg.optimizer),
                 search_space=OmegaConf.to_container(cfg.gait.search_space, resolve=True),
             )
             if self.prior is not None:
                 self.result.prior = Prior(list(self.prior.sources), len(self.prior.y))
+            if cfg.optimizer.context is not None:
+                self.result.context = ContextResult(
+                    str(cfg.optimizer.context),
+                    [float(v) for v in cfg.optimizer.context_range],
+                    context_schedule(cfg.optimizer),
+                )
         self.cfg, self.run_dir, self.progress, self.sweep = cfg, run_dir, progress, sweep
         self.budget = int(cfg.optimizer.max_evaluations)
         self.repeats = int(cfg.optimizer.repeats)
         self.experiment = Experiment(cfg)
+        # optimizer.context=slope: an engine per slope, built when a trial first runs there; the
+        # baseline's slope (cfg.slope) is the one above.
+        self._experiments: dict[float, Experiment] = {float(cfg.slope): self.experiment}
         self.ax = AxLoop(cfg, self.prior)
         self._current: tuple[Trial | None, str | None] | None = None  # the point being measured
         self._doing = "starting"  # what the loop is doing, for the one-line error
@@ -131,7 +145,8 @@ class Optimization:
                 self._failed(exc)
                 raise SystemExit(EXIT_FAILED) from None
             finally:
-                self.experiment.close()
+                for experiment in self._experiments.values():
+                    experiment.close()
                 if self.live_page is not None:
                     self.live_page.close()
 
@@ -150,8 +165,15 @@ class Optimization:
         else:
             self.result.mlflow_run_id = self.mirror.start_parent(**self._prior_tags())
             self.record.save()
+            context = self.result.context
+            where = (
+                f"slopes {', '.join(f'{s:+g}' for s in context.schedule)} in turn "
+                f"(one GP over gait and slope, baseline at {cfg.slope:+g} deg)"
+                if context is not None
+                else f"{cfg.slope:+g} deg"
+            )
             self.progress.log(
-                f"optimize {cfg.gait.name} on {cfg.terrain.name} {cfg.slope:+g} deg "
+                f"optimize {cfg.gait.name} on {cfg.terrain.name} {where} "
                 f"({cfg.backend.name}): K_E={self.budget}, K_S={self.ax.seed_points}, "
                 f"{self.ax.acquisition}, {self.repeats} repeat(s); run dir {self.run_dir}"
             )
@@ -205,6 +227,14 @@ class Optimization:
             if confirmation.mlflow_run_id:
                 self.tracker.kill_child(confirmation.mlflow_run_id, "interrupted; confirmed again after resume")
             self.result.confirmation = None
+        for recommendation in self.result.context.recommendations if self.result.context else []:
+            confirmation = recommendation.confirmation
+            if confirmation is not None and confirmation.status == TrialStatus.RUNNING:
+                if confirmation.mlflow_run_id:
+                    self.tracker.kill_child(
+                        confirmation.mlflow_run_id, "interrupted; confirmed again after resume"
+                    )
+                recommendation.confirmation = None
         self.tracker.reopen_parent(self.result.mlflow_run_id)
 
     def _baseline(self) -> None:
@@ -226,17 +256,22 @@ class Optimization:
 
     def _trial(self) -> None:
         n = self.record.used_budget() + 1
+        context = self.result.context
+        slope = slope_for(context.schedule, n) if context is not None else None
         self._doing = f"choosing trial {n}"
-        index, tuned, node = self.ax.next_trial()
+        index, tuned, node = self.ax.next_trial(slope)
         prior_note = self._note_prior_weight(index, n) if node == GP_GENERATOR else ""
         params = self.experiment.params_with(tuned)
-        run_id = self.tracker.start_child(f"trial-{n:03d}", params, {"trial": str(index), "generator": node})
-        trial = self.record.begin_trial(index, tuned, node, run_id)
+        run_id = self.tracker.start_child(
+            f"trial-{n:03d}", with_slope(params, slope), trial_tags(index, node, slope)
+        )
+        trial = self.record.begin_trial(index, tuned, node, run_id, slope)
         self._current = (trial, run_id)
-        self._doing = f"trial {n} [{node}]"
-        self.progress.update(f"trial {n}/{self.budget} [{node}] {format_params(tuned)} ...")
+        at = "" if slope is None else f" at {slope:+g} deg"
+        self._doing = f"trial {n} [{node}]{at}"
+        self.progress.update(f"trial {n}/{self.budget} [{node}]{at} {format_params(tuned)} ...")
         point = self._measure(
-            f"trial {n}/{self.budget} [{node}]",
+            f"trial {n}/{self.budget} [{node}]{at}",
             tuned,
             params,
             self.repeats,
@@ -244,9 +279,10 @@ class Optimization:
             on_episode=lambda k, e: self.progress.update(
                 f"trial {n}/{self.budget} [{node}] run {k + 1}/{self.repeats}: {format_speed(e.speed_cm_s)}"
             ),
+            slope_deg=slope,
         )
         summary = point.summary()
-        self.ax.tell(index, summary, node)
+        self.ax.tell(index, summary, node, slope)
         self.record.finish_trial(trial, summary)
         self.tracker.finish_child(run_id, trial, trial.status)
         self._save_trajectories(f"trial-{index:03d}", point)
@@ -255,9 +291,10 @@ class Optimization:
         best = self.result.best
         self.tracker.log_progress(n, best.speed_cm_s if best else None)
         self.progress.log(
-            f"trial {n}/{self.budget} [{node}] {format_params(tuned)}: {format_speed(summary.mean_speed_cm_s)}"
+            f"trial {n}/{self.budget} [{node}]{at} {format_params(tuned)}: {format_speed(summary.mean_speed_cm_s)}"
             + (f" ({trial.status}: {summary.reason})" if trial.status == TrialStatus.FAILED else "")
-            + f"; best {format_speed(best.speed_cm_s if best else None)}"
+            + f"; best{'' if context is None else f' at {self.cfg.slope:+g} deg'} "
+            + format_speed(best.speed_cm_s if best else None)
             + prior_note
         )
 
@@ -269,6 +306,9 @@ class Optimization:
         confirmed speed is the honest figure for the recommended gait (docs/optimizer.md)."""
         self._doing = "recommending a point"
         result = self.result
+        if result.context is not None:
+            self._recommend_and_confirm_per_slope(result.context)
+            return
         if self.ax.multi_objective:
             if result.pareto_front is None:
                 self._doing = "finding the Pareto front"
@@ -305,6 +345,61 @@ class Optimization:
             + f" ({reached(summary)} reached)"
         )
 
+    def _recommend_and_confirm_per_slope(self, context: ContextResult) -> None:
+        """With a context: the model's gait for each slope of the schedule (the posterior mean's
+        maximiser at that slope, from the GP refitted on every trial), then
+        ``optimizer.confirm_repeats`` fresh runs of each at its slope. All the recommendations are
+        recorded first, so a resume confirms what was recommended and recomputes nothing."""
+        if not context.recommendations:
+            self._doing = "recommending a gait per slope"
+            slopes = recommended_slopes(context.schedule)
+            for slope, (tuned, mean, sem) in zip(slopes, self.ax.recommend(slopes, self.result), strict=True):
+                context.recommendations.append(ContextRecommendation(slope, tuned, mean, sem))
+            self.record.save()
+        repeats = int(self.cfg.optimizer.confirm_repeats)
+        for k, recommendation in enumerate(context.recommendations):
+            if repeats == 0 or recommendation.confirmation is not None:
+                continue
+            slope, tuned = recommendation.slope_deg, recommendation.params
+            params = self.experiment.params_with(tuned)
+            run_id = self.tracker.start_child(
+                f"confirmation {slope:+g} deg",
+                with_slope(params, slope),
+                {"trial": "confirmation", "source": "context", "slope_deg": f"{slope:g}"},
+            )
+            confirmation = Confirmation(params=params, source="context", mlflow_run_id=run_id)
+            recommendation.confirmation = confirmation
+            self.record.save()
+            self._current = (None, run_id)
+            self._doing = f"confirming the gait recommended at {slope:+g} deg"
+            self.progress.update(f"confirming {format_params(tuned)} at {slope:+g} deg, {repeats} run(s) ...")
+            label = f"confirmation at {slope:+g} deg"
+            # Seeds distinct from every trial's and from each other slope's confirmation.
+            point = self._measure(label, tuned, params, repeats, point=CONFIRMATION_POINT + k, slope_deg=slope)
+            summary = point.summary()
+            for name, value in vars(summary).items():
+                setattr(confirmation, name, value)
+            confirmation.status = TrialStatus.FAILED if point.failed else TrialStatus.COMPLETED
+            self.record.save()
+            self.tracker.finish_child(run_id, confirmation, confirmation.status)
+            self._save_trajectories(f"confirmation_slope{slope:+g}", point)
+            self._current = None
+            self.progress.log(
+                f"confirmed {format_params(tuned)} at {slope:+g} deg (context): "
+                f"{format_speed(summary.mean_speed_cm_s)}"
+                + (f" ± {summary.sem_cm_s:.2f}" if summary.sem_cm_s is not None else "")
+                + f" ({reached(summary)} reached)"
+            )
+
+    def _experiment_at(self, slope_deg: float | None) -> Experiment:
+        """The engines for a slope (None: the run's own): built once, through the backend factory."""
+        slope = float(self.cfg.slope) if slope_deg is None else float(slope_deg)
+        if slope not in self._experiments:
+            cfg = copy.deepcopy(self.cfg)
+            cfg.slope = slope
+            self._experiments[slope] = Experiment(cfg)
+        return self._experiments[slope]
+
     def _recommended(self) -> tuple[str, dict[str, float]] | None:
         """What is confirmed, and where it comes from: the front's fastest point, else the model's best,
         else the best observed; None when there is none of them."""
@@ -325,9 +420,11 @@ class Optimization:
         repeats: int,
         point: int,
         on_episode: Callable[[int, EpisodeResult], None] | None = None,
+        slope_deg: float | None = None,
     ) -> PointResult:
         """``repeats`` runs of ``params`` (Ctrl-C taken at once, the robot stopped), the live page
-        following every tick; ``shown``: the parameters it names."""
+        following every tick; ``shown``: the parameters it names; ``slope_deg``: with a context,
+        the slope the runs are on (None: the run's ``slope``)."""
         self.live.point_started(label, shown, repeats, self.result.best_so_far())
 
         def episode_done(k: int, episode: EpisodeResult) -> None:
@@ -342,7 +439,7 @@ class Optimization:
         # Only a served page reads the ticks: without one, the episode loop skips a call a tick.
         follow = tick if self.live_page is not None else None
         with self.interrupts.interruptible():
-            measured = self.experiment.evaluate_point(
+            measured = self._experiment_at(slope_deg).evaluate_point(
                 params, repeats, point, on_episode=episode_done, on_tick=follow
             )
         return measured
@@ -376,6 +473,8 @@ class Optimization:
         self.record.save()
         self.ax.save(self.run_dir)
         self.mirror.finish_parent()  # the files above are its artifacts
+        for recommendation in result.context.recommendations if result.context else []:
+            self.progress.log(describe_recommendation(recommendation))
         confirmation, model = result.confirmation, result.best_model
         factor = result.improvement_factor
         self.progress.log(
@@ -432,6 +531,30 @@ class Optimization:
 
     def _log_traceback(self) -> None:
         append_traceback(self.run_dir / LOG_FILE)
+
+
+def with_slope(params: dict[str, float], slope_deg: float | None) -> dict[str, float]:
+    """A child run's parameters: with a context, the slope it ran at besides the gait's."""
+    return params if slope_deg is None else {**params, "slope_deg": float(slope_deg)}
+
+
+def trial_tags(index: int, generator: str, slope_deg: float | None) -> dict[str, str]:
+    """A trial's child-run tags (the mirror creates the same when it catches up)."""
+    tags = {"trial": str(index), "generator": generator}
+    return tags if slope_deg is None else {**tags, "slope_deg": f"{slope_deg:g}"}
+
+
+def describe_recommendation(recommendation: ContextRecommendation) -> str:
+    """``slope +2 deg: A_K=30, A_B=24.1, T=3.12 predicted 6.10 cm/s; confirmed 6.02 cm/s ± 0.01 (3/3 reached)``."""
+    confirmation = recommendation.confirmation
+    done = confirmation is not None and confirmation.status != TrialStatus.RUNNING
+    return (
+        f"slope {recommendation.slope_deg:+g} deg: {format_params(recommendation.params)} predicted "
+        f"{format_speed(recommendation.predicted_speed_cm_s)}"
+        + (f"; confirmed {format_speed(confirmation.mean_speed_cm_s)}" if done else "")
+        + (f" ± {confirmation.sem_cm_s:.2f}" if done and confirmation.sem_cm_s is not None else "")
+        + (f" ({reached(confirmation)} reached)" if done else "")
+    )
 
 
 def run_optimize(

@@ -18,7 +18,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import CONF_DIR
-from allibot.config.schema import acquisition_in_use
+from allibot.config.schema import acquisition_in_use, recorded_optimizer
 from allibot.results import (
     Baseline,
     Confirmation,
@@ -69,7 +69,27 @@ def parent_summary(result: OptimizationResult) -> dict[str, float | None]:
         "best_cost_of_transport": best_point.mean_cost_of_transport if best_point else None,
         "confirmed_cost_of_transport": confirmation.mean_cost_of_transport if confirmation else None,
         **(result.pareto_front.extent() if result.pareto_front else {}),
+        **context_summary(result),
     }
+
+
+def context_metric(slope_deg: float, name: str) -> str:
+    """``slope_-2.5/confirmed_speed_cm_s``: a contextual run's per-slope metric (MLflow names take no ``+``)."""
+    return f"slope_{slope_deg:g}/{name}"
+
+
+def context_summary(result: OptimizationResult) -> dict[str, float | None]:
+    """With a context, per recommended slope: the gait's parameters, its predicted and confirmed speed."""
+    out: dict[str, float | None] = {}
+    for recommendation in result.context.recommendations if result.context else []:
+        slope, confirmation = recommendation.slope_deg, recommendation.confirmation
+        done = confirmation is not None and confirmation.status in FINISHED
+        out[context_metric(slope, "predicted_speed_cm_s")] = recommendation.predicted_speed_cm_s
+        out[context_metric(slope, "confirmed_speed_cm_s")] = confirmation.mean_speed_cm_s if done else None
+        out[context_metric(slope, "confirmed_sem_cm_s")] = confirmation.sem_cm_s if done else None
+        for name, value in recommendation.params.items():
+            out[context_metric(slope, name)] = value
+    return out
 
 
 @dataclass
@@ -91,6 +111,7 @@ class Point:
     record: Baseline | Trial | Confirmation
     name: str
     tags: dict[str, str]
+    slope_deg: float | None = None  # with a context: the slope it ran at, a parameter of its run
 
 
 class RecordMirror:
@@ -122,6 +143,7 @@ class RecordMirror:
             "optimizer": cfg.optimizer.name,
             "acquisition": acquisition_in_use(cfg.optimizer),
             "objectives": ",".join(cfg.optimizer.objectives),
+            **({"context": str(cfg.optimizer.context)} if cfg.optimizer.context is not None else {}),
             "git_commit": git_commit(),
             "run_dir": str(self.run_dir),
             "mode": "optimize",
@@ -130,7 +152,7 @@ class RecordMirror:
         }
         name = f"{cfg.gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{cfg.optimizer.name}-K{budget}-seed{cfg.seed}"
         params: dict[str, Any] = {
-            **{f"optimizer.{k}": v for k, v in OmegaConf.to_container(cfg.optimizer, resolve=True).items()},
+            **{f"optimizer.{k}": v for k, v in recorded_optimizer(cfg.optimizer).items()},
             **{f"baseline.{k}": v for k, v in self.fixed_params.items()},
             **{f"search_space.{k}": list(v) for k, v in cfg.gait.search_space.items()},
             "seed": cfg.seed,
@@ -163,10 +185,18 @@ class RecordMirror:
             yield Point(result.baseline, "baseline", {"trial": "baseline"})
         done = [t for t in result.trials if t.status in FINISHED]
         for n, trial in enumerate(done, start=1):
-            yield Point(trial, f"trial-{n:03d}", {"trial": str(trial.index), "generator": trial.generator})
+            tags = {"trial": str(trial.index), "generator": trial.generator}
+            if trial.slope_deg is not None:
+                tags["slope_deg"] = f"{trial.slope_deg:g}"
+            yield Point(trial, f"trial-{n:03d}", tags, trial.slope_deg)
         confirmation = result.confirmation
         if confirmation is not None and confirmation.status in FINISHED:
             yield Point(confirmation, "confirmation", {"trial": "confirmation", "source": confirmation.source})
+        for recommendation in result.context.recommendations if result.context else []:
+            confirmation, slope = recommendation.confirmation, recommendation.slope_deg
+            if confirmation is not None and confirmation.status in FINISHED:
+                tags = {"trial": "confirmation", "source": "context", "slope_deg": f"{slope:g}"}
+                yield Point(confirmation, f"confirmation {slope:+g} deg", tags, slope)
 
     def sync(self, live: bool = False) -> SyncReport:
         """Make the store hold exactly the record's runs. ``live``: the optimization is running, so
@@ -220,7 +250,10 @@ class RecordMirror:
 
     def _create_child(self, point: Point) -> None:
         record = point.record
-        record.mlflow_run_id = self.tracker.start_child(point.name, self.params_with(record.params), point.tags)
+        params = self.params_with(record.params)
+        if point.slope_deg is not None:
+            params["slope_deg"] = point.slope_deg
+        record.mlflow_run_id = self.tracker.start_child(point.name, params, point.tags)
         if isinstance(record, Baseline):
             self.result.baseline_mlflow_run_id = record.mlflow_run_id
         self.save()  # before closing it: a sync cut off here finds the run open and closes it
