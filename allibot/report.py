@@ -2,14 +2,18 @@
 
 From the optimizations' ``result.json`` (files under a sweep directory, or the artifacts
 of an MLflow experiment's parent runs): speed against slope (Fig. 6-3), best-so-far
-against evaluation for each K_E (Fig. 6-2), speed per terrain (Table 2), and a GP's
-response slices through the best run's optimum. Writes PNG files and ``report.md`` and
-logs them to MLflow as a ``report`` run.
+against evaluation for each K_E (Fig. 6-2), speed per terrain (Table 2), a GP's
+response slices through the best run's optimum, the Pareto fronts of two-objective runs per
+terrain, and the recommended gait parameters against slope (a slope study's per-slope runs,
+a contextual run's recommendations). Writes PNG files and ``report.md`` and logs them to
+MLflow as a ``report`` run; the two last figures' plotted values also go to a JSON file
+beside each (``pareto_fronts.json``, ``gait_vs_slope.json``), to re-plot or check them.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import tempfile
 from collections import defaultdict
@@ -26,7 +30,14 @@ from allibot.tracking.plots import pyplot
 from allibot.tracking.store import default_uri
 
 TOOL = "allibot.report"
-FIGURES = ("speed_vs_slope.png", "best_so_far.png", "speed_per_terrain.png", "response_slices.png")
+FIGURES = (
+    "speed_vs_slope.png",
+    "best_so_far.png",
+    "speed_per_terrain.png",
+    "response_slices.png",
+    "pareto_fronts.png",
+    "gait_vs_slope.png",
+)
 
 
 @dataclass(frozen=True)
@@ -53,6 +64,11 @@ class Tracked:
     @property
     def baseline_speed(self) -> float | None:
         return self.result.baseline.speed_cm_s if self.result.baseline else None
+
+    @property
+    def contextual(self) -> bool:
+        """One optimization across slopes (``optimizer.context``), not one slope's."""
+        return self.result.context is not None
 
     @property
     def baseline_cost_of_transport(self) -> float | None:
@@ -119,7 +135,11 @@ def mean_sd(values: list[float]) -> tuple[float, float]:
 
 
 def speed_vs_slope(results: list[Tracked], out: Path) -> list[str] | None:
-    land = [r for r in results if r.header.terrain == "rough" and r.header.gait == "trot" and r.best_speed]
+    land = [
+        r
+        for r in results
+        if r.header.terrain == "rough" and r.header.gait == "trot" and r.best_speed and not r.contextual
+    ]
     by_slope = defaultdict(list)
     for r in land:
         by_slope[r.header.slope_deg].append(r)
@@ -232,7 +252,7 @@ def mean_or_dash(values: list[float | None]) -> str:
 
 def response_slices(results: list[Tracked], out: Path) -> list[str] | None:
     """A GP (as the optimizer fits one) on the best run's trials, sliced through its best point."""
-    runs = [r for r in results if r.best_speed]
+    runs = [r for r in results if r.best_speed and not r.contextual]  # one slope's landscape
     if not runs:
         return None
     run = max(runs, key=lambda r: r.best_speed)
@@ -285,10 +305,180 @@ def response_slices(results: list[Tracked], out: Path) -> list[str] | None:
     ]
 
 
+def case_label(header: Header) -> str:
+    """``rough +5°``, ``water``: the terrain case a run tuned for."""
+    return "water" if header.terrain == "water" else f"{header.terrain} {header.slope_deg:+g}°"
+
+
+def write_figure_data(path: Path, data: dict) -> None:
+    """A figure's plotted values, beside it (``<figure>.json``)."""
+    path.with_suffix(".json").write_text(json.dumps(data, indent=1))
+
+
+def pareto_fronts(results: list[Tracked], out: Path) -> list[str] | None:
+    """Two-objective runs' Pareto fronts (``pareto_front``: the model's predictions at the front's
+    points), one panel per terrain case, each run's front a line from fastest to cheapest."""
+    cases: dict[str, list[Tracked]] = defaultdict(list)
+    for r in results:
+        if r.result.pareto_front is not None and r.result.pareto_front.points:
+            cases[f"{case_label(r.header)}, {r.header.gait}"].append(r)
+    if not cases:
+        return None
+    data = {
+        case: [
+            {
+                "source": r.source,
+                "speed_cm_s": [p.predicted_speed_cm_s for p in r.result.pareto_front.points],
+                "cost_of_transport": [p.predicted_cost_of_transport for p in r.result.pareto_front.points],
+            }
+            for r in runs
+        ]
+        for case, runs in sorted(cases.items())
+    }
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(data), figsize=(4.2 * len(data), 3.5), dpi=110, squeeze=False)
+    for ax, (case, fronts) in zip(axes[0], data.items(), strict=True):
+        for n, front in enumerate(fronts, start=1):
+            ax.plot(front["speed_cm_s"], front["cost_of_transport"], "s-", ms=4, label=f"run {n}")
+        ax.set_title(case, fontsize=9)
+        ax.set_xlabel("speed (cm/s, predicted)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("cost of transport (predicted)")
+    fig.suptitle("Pareto fronts of speed and cost of transport, per terrain", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / FIGURES[4])
+    plt.close(fig)
+    write_figure_data(out / FIGURES[4], data)
+    rows = ["| case | runs | front points | speed (cm/s) | cost of transport |", "|---|---|---|---|---|"]
+    for case, fronts in data.items():
+        speeds = [v for f in fronts for v in f["speed_cm_s"] if v is not None]
+        costs = [v for f in fronts for v in f["cost_of_transport"] if v is not None]
+        rows.append(
+            f"| {case} | {len(fronts)} | {sum(len(f['speed_cm_s']) for f in fronts)} "
+            f"| {min(speeds):.2f}-{max(speeds):.2f} | {min(costs):.2f}-{max(costs):.2f} |"
+        )
+    return [f"## Pareto fronts per terrain\n\n![]({FIGURES[4]})\n", *rows]
+
+
+def recommended_params(r: Tracked) -> dict[str, float] | None:
+    """A one-slope run's recommended gait (tuned names): the confirmed point, else the model's best,
+    else the best observed."""
+    result = r.result
+    names = list(result.search_space)
+    for params in (
+        result.confirmation.params if result.confirmation else None,
+        result.best_model.params if result.best_model else None,
+        result.best.params if result.best else None,
+    ):
+        if params is not None:
+            return {n: float(params[n]) for n in names}
+    return None
+
+
+def gait_vs_slope(results: list[Tracked], out: Path) -> list[str] | None:
+    """The recommended gait parameters against slope: the slope study's per-slope runs (each run's
+    recommended point, mean ± sd over the runs at a slope) and each contextual run's recommendations."""
+    study: dict[tuple[str, str], dict[float, list[dict[str, float]]]] = defaultdict(lambda: defaultdict(list))
+    for r in results:
+        # One objective, one slope: a two-objective run recommends for another goal, a contextual one below.
+        one_slope = not r.contextual and r.result.pareto_front is None and r.header.terrain != "water"
+        params = recommended_params(r) if one_slope else None
+        if params is not None:
+            study[(r.header.terrain, r.header.gait)][r.header.slope_deg].append(params)
+    study = {k: v for k, v in study.items() if len(v) >= 2}  # a study: at least two slopes
+    contextual = [r for r in results if r.contextual and r.result.context.recommendations]
+    if not study and not contextual:
+        return None
+    data: dict[str, list[dict]] = {"slope_study": [], "contextual": []}
+    for (terrain, gait), by_slope in sorted(study.items()):
+        slopes = sorted(by_slope)
+        names = list(by_slope[slopes[0]][0])
+        data["slope_study"].append(
+            {
+                "terrain": terrain,
+                "gait": gait,
+                "slope_deg": slopes,
+                "runs": [len(by_slope[s]) for s in slopes],
+                "mean": {n: [statistics.mean(p[n] for p in by_slope[s]) for s in slopes] for n in names},
+                "sd": {n: [mean_sd([p[n] for p in by_slope[s]])[1] for s in slopes] for n in names},
+            }
+        )
+    for r in contextual:
+        recommendations = r.result.context.recommendations
+        names = list(recommendations[0].params)
+        data["contextual"].append(
+            {
+                "source": r.source,
+                "terrain": r.header.terrain,
+                "gait": r.header.gait,
+                "slope_deg": [c.slope_deg for c in recommendations],
+                "params": {n: [c.params[n] for c in recommendations] for n in names},
+                "predicted_speed_cm_s": [c.predicted_speed_cm_s for c in recommendations],
+                "confirmed_speed_cm_s": [
+                    c.confirmation.mean_speed_cm_s if c.confirmation else None for c in recommendations
+                ],
+            }
+        )
+    names = list(dict.fromkeys(n for d in data["slope_study"] for n in d["mean"]))
+    names += [n for d in data["contextual"] for n in d["params"] if n not in names]
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.2), dpi=110, squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        for d in data["slope_study"]:
+            if name in d["mean"]:
+                label = f"slope study ({d['terrain']}, {d['gait']})"
+                ax.errorbar(
+                    d["slope_deg"], d["mean"][name], yerr=d["sd"][name], marker="o", capsize=3, label=label
+                )
+        for n, d in enumerate(data["contextual"], start=1):
+            if name in d["params"]:
+                ax.plot(d["slope_deg"], d["params"][name], "s--", label=f"contextual run {n} ({d['terrain']})")
+        ax.set_xlabel("slope (deg)")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle("Recommended gait against slope", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / FIGURES[5])
+    plt.close(fig)
+    write_figure_data(out / FIGURES[5], data)
+    lines = [f"## Recommended gait against slope\n\n![]({FIGURES[5]})\n"]
+    for d in data["slope_study"]:
+        lines += [
+            f"Slope study, {d['terrain']}, {d['gait']}: the runs' recommended points, mean over runs.\n",
+            "| slope (deg) | " + " | ".join(d["mean"]) + " | runs |",
+            "|---" * (len(d["mean"]) + 2) + "|",
+        ]
+        for i, slope in enumerate(d["slope_deg"]):
+            values = " | ".join(f"{d['mean'][n][i]:.3g} ± {d['sd'][n][i]:.2g}" for n in d["mean"])
+            lines.append(f"| {slope:+g} | {values} | {d['runs'][i]} |")
+        lines.append("")
+    for n, d in enumerate(data["contextual"], start=1):
+        lines += [
+            f"Contextual run {n} ({d['source']}, {d['terrain']}, {d['gait']}): the model's gait per slope.\n",
+            "| slope (deg) | " + " | ".join(d["params"]) + " | predicted (cm/s) | confirmed (cm/s) |",
+            "|---" * (len(d["params"]) + 3) + "|",
+        ]
+        for i, slope in enumerate(d["slope_deg"]):
+            values = " | ".join(f"{d['params'][p][i]:.3g}" for p in d["params"])
+            predicted, confirmed = d["predicted_speed_cm_s"][i], d["confirmed_speed_cm_s"][i]
+            lines.append(f"| {slope:+g} | {values} | {mean_or_dash([predicted])} | {mean_or_dash([confirmed])} |")
+        lines.append("")
+    return lines
+
+
 def write_report(results: list[Tracked], out: Path, title: str, progress: Progress | None = None) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     sections = [f"# allibot report: {title}\n", f"{len(results)} completed optimization(s).\n"]
-    makers = (speed_vs_slope, best_so_far_by_budget, speed_per_terrain, response_slices)
+    makers = (
+        speed_vs_slope,
+        best_so_far_by_budget,
+        speed_per_terrain,
+        response_slices,
+        pareto_fronts,
+        gait_vs_slope,
+    )
     for n, make in enumerate(makers, start=1):
         lines = make(results, out)
         if lines:
