@@ -39,6 +39,8 @@ hydra:
         gait.params.<name>=<v>   A_H, A_K, A_B (deg), T (s), phase_lag, body_phase
         optimizer.repeats=<n>    runs averaged per point
         optimizer.objectives=[speed,cost_of_transport]   the front of speed and cost of transport
+        optimizer.context=slope  one GP across slopes, a confirmed gait per slope
+        evaluate.from_run=<dir>  with mode=evaluate: the gait a contextual run recommends at slope
 
       Examples:
         python -m allibot mode=evaluate terrain=slip slope=-5 optimizer.repeats=2

@@ -6,6 +6,10 @@ and the GP with K_A. After every trial ``result.json`` and the Ax experiment are
 atomically and the trial's MLflow child run is closed. ``resume=<run dir>`` continues
 from the record; Ctrl-C abandons the running trial, saves, and says how to resume; an
 unexpected error does the same in one line, with the traceback in the run's log.
+
+With ``optimizer.context=slope`` one optimization spans slopes: each trial runs at the
+schedule's next slope (``allibot.optim.context``) on engines built for it, and the end
+recommends and confirms a gait per slope instead of one best (docs/optimizer.md, "Context").
 """
 
 from __future__ import annotations
@@ -250,7 +254,6 @@ class Optimization:
         baseline = self.record.set_baseline(summary, run_id)
         self.tracker.finish_child(run_id, baseline, baseline.status)
         self._save_trajectories("baseline", point)
-        self.ax.save(self.run_dir)
         self._current = None
         self.progress.log(f"baseline {format_params(params)}: {format_speed(baseline.speed_cm_s)}")
 
@@ -286,7 +289,6 @@ class Optimization:
         self.record.finish_trial(trial, summary)
         self.tracker.finish_child(run_id, trial, trial.status)
         self._save_trajectories(f"trial-{index:03d}", point)
-        self.ax.save(self.run_dir)
         self._current = None
         best = self.result.best
         self.tracker.log_progress(n, best.speed_cm_s if best else None)
