@@ -37,7 +37,7 @@ ACQUISITION_CLASSES = {
     "pi": ProbabilityOfImprovement,
 }
 # Ax's JSON store knows only some BoTorch classes: without these, saving the experiment
-# after the first UCB or PI trial failed (ax_experiment.json is written after every trial).
+# at the end of a run that had a UCB or PI trial failed.
 assert tuple(ACQUISITION_CLASSES) == ACQUISITIONS  # the names the config accepts, each implemented
 for _acqf in ACQUISITION_CLASSES.values():
     register_acquisition_function(_acqf)
