@@ -218,6 +218,26 @@ def test_a_killed_contextual_run_resumes_with_every_trials_slope(tmp_path):
     assert [r["confirmation"]["status"] for r in record["context"]["recommendations"]] == ["completed"] * 2
 
 
+@pytest.mark.slow  # two processes, about 30 s
+def test_a_contextual_run_killed_in_its_confirmations_keeps_the_first_and_runs_the_second_again(tmp_path):
+    """Calls: 1 the baseline, 2-5 the trials, 6 and 7 the two slopes' confirmations; killed at 7."""
+    run_dir = tmp_path / "run"
+    killed = crash(EVALUATE, K_E + 3, "kill", *CONTEXT, f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    assert killed.returncode == -9, killed.stderr
+    at_kill = read_record(run_dir)["context"]["recommendations"]
+    assert [r["confirmation"]["status"] for r in at_kill] == ["completed", "running"]
+    out = allibot(f"resume={run_dir}", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    record = read_record(run_dir)
+    after = record["context"]["recommendations"]
+    assert after[0] == at_kill[0]  # recommended and confirmed once
+    assert {k: after[1][k] for k in ("slope_deg", "params")} == {k: at_kill[1][k] for k in ("slope_deg", "params")}
+    assert after[1]["confirmation"]["status"] == "completed"
+    _, children = mlflow_runs(tmp_path, record["mlflow_run_id"])
+    second = [c for c in children if c.info.run_name.startswith(f"confirmation {after[1]['slope_deg']:+g} deg")]
+    assert sorted(c.info.status for c in second) == ["FINISHED", "KILLED"]
+
+
 def test_a_non_contextual_run_or_an_unknown_context_is_refused_in_one_line(tmp_path):
     assert_refused_in_one_line(tmp_path, "optimizer.context=terrain", "optimizer.context")
     plain = write_record(tmp_path / "plain", [({"A_K": 20.0}, 4.0), ({"A_K": 25.0}, 5.0)])

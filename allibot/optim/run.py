@@ -479,8 +479,9 @@ class Optimization:
             self.progress.log(describe_recommendation(recommendation))
         confirmation, model = result.confirmation, result.best_model
         factor = result.improvement_factor
+        at = "" if result.context is None else f" at {self.cfg.slope:+g} deg"  # the baseline's slope
         self.progress.log(
-            f"best observed {format_speed(best.speed_cm_s if best else None)}"
+            f"best observed{at} {format_speed(best.speed_cm_s if best else None)}"
             + (f" ({reached(best)} reached) at {format_params(self.ax.tuned(best.params))}" if best else "")
             + (f"; model's best {format_params(model.params)}" if model else "")
             + (f"; confirmed {format_speed(confirmation.mean_speed_cm_s)}" if confirmation else "")
