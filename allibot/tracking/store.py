@@ -7,8 +7,11 @@ experiment is a classic model-development one (MLflow 3 opens a GenAI one on tra
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
+import shutil
+import sqlite3
 import time
 import urllib.error
 import urllib.request
@@ -99,14 +102,59 @@ def quiet_fast_client() -> None:
 
 def create_sqlite_store(uri: str) -> None:
     """A new sqlite store whose every experiment, MLflow's ``Default`` included, keeps its artifacts
-    under ``outputs/mlartifacts`` (a client left to itself puts ``Default`` in ``./mlruns``)."""
+    under ``outputs/mlartifacts`` (a client left to itself puts ``Default`` in ``./mlruns``).
+
+    The new file is a copy of ``empty_store_template()``: MLflow would otherwise run its
+    whole chain of schema migrations in every new store, 1.5-2.5 s of a run's start (and of
+    every test's). The copy is linked into place only where no store is yet, so a job that
+    races another for the same store keeps the one that won."""
     path = Path(uri.removeprefix("sqlite:///"))
     if path.exists():
         return
     path.parent.mkdir(parents=True, exist_ok=True)
     from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
 
-    with_retry(lambda: SqlAlchemyStore(uri, artifact_root(uri)))
+    try:
+        template = empty_store_template()
+        copy = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        shutil.copyfile(template, copy)
+        try:
+            os.link(copy, path)
+        except FileExistsError:
+            pass
+        finally:
+            copy.unlink()
+    except OSError:  # no cache to write (a read-only home): MLflow migrates the new store itself
+        pass
+    # Opening the store gives it MLflow's Default experiment, with this store's artifact root.
+    with_retry(lambda: SqlAlchemyStore(uri, artifact_root(uri)).engine.dispose())
+
+
+def empty_store_template() -> Path:
+    """A sqlite store at this MLflow version's schema with no experiment in it, made once per
+    MLflow version in the user's cache (``$XDG_CACHE_HOME/allibot``, or ``~/.cache/allibot``).
+
+    MLflow has no public call for "the schema, empty": the template is a store MLflow made
+    and migrated itself, less the one row it adds, its Default experiment (which every
+    store opened from the copy gets anew, with its own artifact root). The one private
+    step, that DELETE, is checked against a store MLflow makes by tests/test_tracking_store.py."""
+    import mlflow
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "allibot"
+    template = cache / f"mlflow-{mlflow.__version__}-empty.db"
+    if template.exists():
+        return template
+    cache.mkdir(parents=True, exist_ok=True)
+    partial = cache / f".{template.name}.{os.getpid()}.tmp"
+    try:
+        SqlAlchemyStore(f"sqlite:///{partial}", (cache / "unused-artifacts").as_uri()).engine.dispose()
+        with contextlib.closing(sqlite3.connect(partial)) as db, db:
+            db.execute("DELETE FROM experiments")  # MLflow's Default: each copy gets its own
+        os.replace(partial, template)  # whole or not at all; a racing process wrote the same schema
+    finally:
+        partial.unlink(missing_ok=True)
+    return template
 
 
 def open_client(uri: str):
