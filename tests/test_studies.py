@@ -70,7 +70,8 @@ def test_parallel_slope_study_keeps_every_run_and_the_report_shows_speed_falling
     sweep = Path(parents[0].data.tags["sweep"])
     report_main([str(sweep), "--tracking-uri", f"sqlite:///{tmp_path / 'outputs' / 'mlflow.db'}"])
     page = (sweep / "report" / "report.md").read_text()
-    rows = [line for line in page.splitlines() if line.startswith("| -5 ") or line.startswith("| +5 ")]
+    section = page.split("## Speed against slope", 1)[1].split("\n## ", 1)[0]  # the gait table has slope rows too
+    rows = [line for line in section.splitlines() if line.startswith("| -5 ") or line.startswith("| +5 ")]
     down, up = (float(row.split("|")[2].split()[0]) for row in rows)
     assert down > up
     for figure in ("speed_vs_slope.png", "best_so_far.png", "speed_per_terrain.png", "response_slices.png"):
