@@ -5,9 +5,12 @@ gait moves with the slope; a real run puts every trial on its schedule's slope, 
 
 from __future__ import annotations
 
+import io
+
 import pytest
 import torch
 
+from allibot.config import compose_config
 from allibot.config.schema import context_schedule
 from allibot.config.validate import validate
 from allibot.errors import ConfigError
@@ -16,6 +19,8 @@ from allibot.experiment import Experiment
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.context import slope_for
 from allibot.optim.ei_plus import at_fixed_features
+from allibot.optim.run import run_optimize
+from allibot.progress import Progress
 from allibot.results import (
     Baseline,
     ContextRecommendation,
@@ -119,12 +124,15 @@ def test_a_contextual_record_round_trips_and_a_plain_one_has_no_context_keys(tmp
 
 @pytest.fixture(scope="module")
 def contextual_run(tmp_path_factory):
-    """A contextual MuJoCo run, as the command line starts one."""
+    """A contextual MuJoCo run, as the command line runs one (in this process: no second start-up),
+    its terminal lines captured."""
     folder = tmp_path_factory.mktemp("context")
     run_dir = folder / "run"
-    out = allibot(*CONTEXT, f"hydra.run.dir={run_dir}", cwd=folder)
-    assert out.returncode == 0, out.stderr
-    return folder, run_dir, read_record(run_dir), out.stdout + out.stderr
+    cfg = compose_config([*CONTEXT, f"tracking.uri=sqlite:///{folder / 'outputs' / 'mlflow.db'}"])
+    validate(cfg)
+    terminal = io.StringIO()
+    run_optimize(cfg, run_dir, progress=Progress(terminal))
+    return folder, run_dir, read_record(run_dir), terminal.getvalue()
 
 
 def test_every_trial_runs_on_its_schedules_slope(contextual_run, compose):
