@@ -175,6 +175,8 @@ def speed_vs_slope(results: list[Tracked], out: Path) -> list[str] | None:
 def best_so_far_by_budget(results: list[Tracked], out: Path) -> list[str] | None:
     by_budget = defaultdict(list)
     for r in results:
+        if r.contextual:  # its evaluations are spread over slopes
+            continue
         by_budget[int(r.result.optimizer["max_evaluations"])].append(r)
     if not by_budget:
         return None

@@ -278,10 +278,12 @@ class OptimizationResult:
         return [t for t in self.trials if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None]
 
     def best_so_far(self) -> list[float | None]:
-        """Best completed mean speed after each trial, in trial order (None before the first)."""
+        """Best completed mean speed after each trial, in trial order (None before the first); with a
+        context, among the trials at the header's slope, as ``best`` is chosen."""
         best, out = None, []
         for t in self.trials:
-            if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None:
+            here = t.slope_deg is None or t.slope_deg == self.header.slope_deg
+            if here and t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None:
                 best = t.mean_speed_cm_s if best is None else max(best, t.mean_speed_cm_s)
             out.append(best)
         return out

@@ -119,6 +119,13 @@ def test_a_contextual_record_round_trips_and_a_plain_one_has_no_context_keys(tmp
     )
     save_result(tmp_path / "context.json", contextual)
     assert load_result(tmp_path / "context.json") == contextual
+    # Best so far, like best, among the trials at the header's slope (0): a descent's speed is not one.
+    contextual.trials += [
+        Trial(params={"A_K": 25.0}, index=2, status=TrialStatus.COMPLETED, mean_speed_cm_s=v, slope_deg=s)
+        for v, s in ((9.0, -2.0), (7.0, 0.0), (8.0, 2.0))
+    ]
+    contextual.trials[0].mean_speed_cm_s = 10.0
+    assert contextual.best_so_far() == [None, None, 7.0, 7.0]
     assert load_result(tmp_path / "plain.json") == plain
 
 
