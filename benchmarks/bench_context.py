@@ -1,10 +1,12 @@
 """One model across slopes against the slope study: per-slope quality for a third of the evaluations.
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_context.py [--seeds 3] [--first-seed 0]
+    OMP_NUM_THREADS=1 python benchmarks/bench_context.py [--task thesis3d] [--seeds 3] [--first-seed 0]
         [--study-evaluations 15] [--context-evaluations 55] [--context-seed-points 5] [--confirm 3]
 
 The task is the slope study's (``experiment=slope_study``: the trot on the rough floor in MuJoCo,
-the thesis's 3-D space A_K, A_B, T, 3 runs a point), at its 11 slopes -5 ... +5 degrees. Per seed,
+the thesis's 3-D space A_K, A_B, T, 3 runs a point), at its 11 slopes -5 ... +5 degrees;
+``--task gait5d`` tunes the 5-D gait instead (``experiment=gait5d``: body_phase and phase_lag too),
+whose optimum is inside the box rather than at a corner. Per seed,
 through ``run_optimize`` as the CLI runs them:
 
 - ``study``: the slope study, one optimization per slope, K_E = ``--study-evaluations`` (15) each:
@@ -22,7 +24,7 @@ is the best such value at that slope over every seed in the results file (both m
 recommendations and the per-slope runs' best observed points). Printed per slope: the optimum,
 each method's median value over seeds as a % of it (and its worst seed), and the goal
 (>= 95 % at every slope with <= 1/3 of the evaluations); then the total evaluations and wall
-times. Each seed's figures are kept in benchmarks/out/context_thesis3d.json: ``--first-seed 3
+times. Each seed's figures are kept in benchmarks/out/context_<task>.json: ``--first-seed 3
 --seeds 2`` adds seeds 3-4 to an earlier run's (delete the file to start over).
 
 The optimizations run one engine each (``optimizer.workers=1``): one core, the results those of
@@ -47,7 +49,11 @@ from bench_transfer import optimize  # noqa: E402
 from allibot.results import RESULT_FILE, OptimizationResult, load_result  # noqa: E402
 
 SLOPES = [float(s) for s in range(-5, 6)]
-TASK = ["experiment=slope_study", "optimizer.workers=1"]
+TASKS = {
+    "thesis3d": ["experiment=slope_study", "optimizer.workers=1"],
+    "gait5d": ["experiment=gait5d", "optimizer.workers=1"],
+}
+TASK = TASKS["thesis3d"]
 TARGET = 0.95
 RESULTS = OUT_DIR / "context_thesis3d.json"
 
@@ -149,7 +155,7 @@ def load_runs() -> dict[str, SeedRun]:
 def print_table(runs: dict[str, SeedRun]) -> None:
     seeds = sorted(runs, key=int)
     print(
-        f"\nthe trot on the rough floor, MuJoCo, A_K, A_B, T; seeds {', '.join(seeds)} ({RESULTS.name}); "
+        f"\nthe trot on the rough floor, MuJoCo, {TASK[0]}; seeds {', '.join(seeds)} ({RESULTS.name}); "
         "values: mean of fresh runs at each slope, % of the per-slope optimum (median over seeds, worst seed)"
     )
     print("| slope (deg) | optimum (cm/s) | contextual % | slope study % | contextual ≥ 95 % |")
@@ -183,6 +189,7 @@ def print_table(runs: dict[str, SeedRun]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", choices=sorted(TASKS), default="thesis3d")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--first-seed", type=int, default=0, help="to add seeds to an earlier invocation's")
     parser.add_argument("--study-evaluations", type=int, default=15)
@@ -191,6 +198,8 @@ def main() -> None:
     parser.add_argument("--confirm", type=int, default=3)
     parser.add_argument("--table", action="store_true", help="print the table of the saved seeds, run nothing")
     args = parser.parse_args()
+    global TASK, RESULTS
+    TASK, RESULTS = TASKS[args.task], OUT_DIR / f"context_{args.task}.json"
     quiet()
     runs = load_runs()
     if not args.table:
