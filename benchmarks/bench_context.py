@@ -28,8 +28,8 @@ times. Each seed's figures are kept in benchmarks/out/context_<task>.json: ``--f
 --seeds 2`` adds seeds 3-4 to an earlier run's (delete the file to start over).
 
 The optimizations run one engine each (``optimizer.workers=1``): one core, the results those of
-any worker count. How long on the 2-core machine: about 10 min a seed (the slope study about 7,
-the contextual run about 3, the fresh runs 1).
+any worker count. How long on the 2-core machine, a seed: thesis3d about 11 min (the slope study
+6, the contextual run 3.5, the fresh runs 1), gait5d about 8 min (6, 2, 1).
 """
 
 from __future__ import annotations
@@ -158,20 +158,23 @@ def print_table(runs: dict[str, SeedRun]) -> None:
         f"\nthe trot on the rough floor, MuJoCo, {TASK[0]}; seeds {', '.join(seeds)} ({RESULTS.name}); "
         "values: mean of fresh runs at each slope, % of the per-slope optimum (median over seeds, worst seed)"
     )
-    print("| slope (deg) | optimum (cm/s) | contextual % | slope study % | contextual ≥ 95 % |")
+    print(
+        "| slope (deg) | optimum (cm/s) | contextual % | slope study % | contextual ≥ 95 %: median, every seed |"
+    )
     print("|---|---|---|---|---|")
-    met = []
+    met, met_median = [], []
     for slope in SLOPES:
         key = f"{slope:g}"
         figures = [runs[s].slopes[key] for s in seeds]
         optimum = max(v for f in figures for v in (f.context_value, f.study_value, f.study_best_observed_value))
         context = [100 * f.context_value / optimum for f in figures]
         study = [100 * f.study_value / optimum for f in figures]
-        ok = min(context) >= 100 * TARGET
-        met.append(ok)
+        met.append(min(context) >= 100 * TARGET)
+        met_median.append(statistics.median(context) >= 100 * TARGET)
         print(
             f"| {slope:+g} | {optimum:.2f} | {statistics.median(context):.1f} ({min(context):.1f}) "
-            f"| {statistics.median(study):.1f} ({min(study):.1f}) | {'yes' if ok else 'no'} |"
+            f"| {statistics.median(study):.1f} ({min(study):.1f}) "
+            f"| {'yes' if met_median[-1] else 'no'}, {'yes' if met[-1] else 'no'} |"
         )
     study_evals = statistics.median(runs[s].study_evaluations for s in seeds)
     context_evals = statistics.median(runs[s].context_evaluations for s in seeds)
@@ -181,9 +184,11 @@ def print_table(runs: dict[str, SeedRun]) -> None:
         f"{statistics.median(runs[s].study_wall_s for s in seeds):.0f} s, contextual "
         f"{statistics.median(runs[s].context_wall_s for s in seeds):.0f} s"
     )
+    third = context_evals <= study_evals / 3
     print(
-        f"goal (every seed ≥ {100 * TARGET:.0f} % at every slope, ≤ 1/3 of the evaluations): "
-        + ("met" if all(met) and context_evals <= study_evals / 3 else f"not met at {met.count(False)} slope(s)")
+        f"goal (≥ {100 * TARGET:.0f} % at each of the {len(SLOPES)} slopes with ≤ 1/3 of the evaluations"
+        f"{'' if third else '; more than a third spent'}): the median over seeds meets it at "
+        f"{met_median.count(True)} of {len(SLOPES)} slopes, every seed at {met.count(True)}"
     )
 
 
