@@ -93,3 +93,35 @@ def test_the_models_best_has_seen_the_last_trial(compose):
     best = loop.best_model()
     assert best is not None and best.index == last, UPGRADE_HINT
     assert best.predicted_speed_cm_s == pytest.approx(best_so_far + 0.5, abs=0.2), UPGRADE_HINT
+
+
+def test_a_replayed_record_recommends_what_the_run_recommended(compose):
+    """A run resumed after its budget (killed in the confirmation) predicts with the GP as the
+    interrupted run did: the rebuilt strategy is at the node of the last trial
+    (``resume_at_node``), not at Sobol, where Ax leaves a strategy that has not generated."""
+    from types import SimpleNamespace
+
+    from allibot.optim.ax_loop import AxLoop
+    from allibot.results import PointSummary, Trial, TrialStatus
+
+    cfg = compose("optimizer.max_evaluations=7")
+    loop = AxLoop(cfg)
+    baseline = PointSummary(params={"A_K": 20.0, "A_B": 20.0, "T": 4.5}, mean_speed_cm_s=4.0, sem_cm_s=0.05)
+    loop.attach_baseline(baseline)
+    trials = []
+    for _ in range(7):  # 3 Sobol points, then 4 GP points, noisy as measured points are
+        index, params, generator = loop.next_trial()
+        speed = 2.0 + params["A_B"] / 10 - (params["T"] - 3.5) ** 2 / 4
+        trial = Trial(params=params, mean_speed_cm_s=speed, sem_cm_s=0.05, status=TrialStatus.COMPLETED)
+        trial.generator = generator
+        loop.tell(index, trial, generator)
+        trials.append(trial)
+    expected = loop.best_model()
+    resumed = AxLoop(cfg)
+    resumed.replay(SimpleNamespace(baseline=baseline, trials=trials))
+    assert resumed.strategy.current_node_name == "GP", UPGRADE_HINT
+    got = resumed.best_model()
+    assert got is not None and expected is not None
+    assert (got.index, got.params) == (expected.index, expected.params)
+    assert got.predicted_sem_cm_s is not None  # a model's prediction, not the observed mean
+    assert got.predicted_speed_cm_s == pytest.approx(expected.predicted_speed_cm_s, rel=1e-3)

@@ -19,6 +19,7 @@ from allibot.optim.ax_private import (
     fitted_model,
     refit_current_node,
     refit_node,
+    resume_at_node,
     set_acquisition_options,
 )
 from allibot.optim.context import CONTEXT_PARAMETER, posterior_mean_maximiser
@@ -212,6 +213,8 @@ class AxLoop:
             else:
                 self.tell(index, trial, trial.generator, trial.slope_deg)
             trial.index = index
+        if record.trials and record.trials[-1].generator in self.strategy.nodes_by_name:
+            resume_at_node(self.strategy, record.trials[-1].generator)  # where the interrupted run was
 
     def best_model(self) -> ModelBest | None:
         """The sampled point the GP predicts best, with its prediction; None without a model

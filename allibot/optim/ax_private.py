@@ -70,6 +70,16 @@ def refit_current_node(strategy: GenerationStrategy) -> None:
     strategy._curr._fit(experiment=strategy.experiment)
 
 
+def resume_at_node(strategy: GenerationStrategy, node: str) -> None:
+    """Make ``node`` the strategy's current node, as it was when it generated the last trial.
+
+    Ax moves to the next node only when it generates, so an experiment rebuilt from its
+    trials (a resume) is still at the first node, Sobol. A run resumed after its budget
+    (killed in the confirmation) then predicted with no model at all, and took the best
+    observed point for the model's best."""
+    strategy._curr = strategy.nodes_by_name[node]
+
+
 def refit_node(strategy: GenerationStrategy, node: str) -> Any:
     """The named node's adapter, its model fitted now on every trial with data (its ``predict`` is
     Ax's, in the experiment's units).
