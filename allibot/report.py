@@ -312,6 +312,11 @@ def case_label(header: Header) -> str:
     return "water" if header.terrain == "water" else f"{header.terrain} {header.slope_deg:+g}°"
 
 
+def table_head(columns: list[str]) -> list[str]:
+    """A markdown table's header row and its separator, for tables whose columns vary (gait parameters)."""
+    return ["| " + " | ".join(columns) + " |", "|---" * len(columns) + "|"]
+
+
 def write_figure_data(path: Path, data: dict) -> None:
     """A figure's plotted values, beside it (``<figure>.json``)."""
     path.with_suffix(".json").write_text(json.dumps(data, indent=1))
@@ -449,8 +454,7 @@ def gait_vs_slope(results: list[Tracked], out: Path) -> list[str] | None:
     for d in data["slope_study"]:
         lines += [
             f"Slope study, {d['terrain']}, {d['gait']}: the runs' recommended points, mean over runs.\n",
-            "| slope (deg) | " + " | ".join(d["mean"]) + " | runs |",
-            "|---" * (len(d["mean"]) + 2) + "|",
+            *table_head(["slope (deg)", *d["mean"], "runs"]),
         ]
         for i, slope in enumerate(d["slope_deg"]):
             values = " | ".join(f"{d['mean'][n][i]:.3g} ± {d['sd'][n][i]:.2g}" for n in d["mean"])
@@ -459,8 +463,7 @@ def gait_vs_slope(results: list[Tracked], out: Path) -> list[str] | None:
     for n, d in enumerate(data["contextual"], start=1):
         lines += [
             f"Contextual run {n} ({d['source']}, {d['terrain']}, {d['gait']}): the model's gait per slope.\n",
-            "| slope (deg) | " + " | ".join(d["params"]) + " | predicted (cm/s) | confirmed (cm/s) |",
-            "|---" * (len(d["params"]) + 3) + "|",
+            *table_head(["slope (deg)", *d["params"], "predicted (cm/s)", "confirmed (cm/s)"]),
         ]
         for i, slope in enumerate(d["slope_deg"]):
             values = " | ".join(f"{d['params'][p][i]:.3g}" for p in d["params"])

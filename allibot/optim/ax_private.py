@@ -67,7 +67,7 @@ def refit_current_node(strategy: GenerationStrategy) -> None:
     ``Client.get_best_parameterization`` predicts with the model fitted when the last
     trial was generated, which has not seen that trial's result: when the last trial
     was the best, the model's best was the one before it (measured on 5-D gaits)."""
-    strategy._curr._fit(experiment=strategy.experiment)
+    refit_node(strategy, strategy.current_node_name)
 
 
 def resume_at_node(strategy: GenerationStrategy, node: str) -> None:
@@ -84,9 +84,8 @@ def refit_node(strategy: GenerationStrategy, node: str) -> Any:
     """The named node's adapter, its model fitted now on every trial with data (its ``predict`` is
     Ax's, in the experiment's units).
 
-    ``Client.predict`` predicts with the *current* node, which after a replay (resume,
-    ``evaluate.from_run``) is still the Sobol node until the next ``gen``; a contextual
-    run's recommendations need the GP, whatever generated the last trial."""
+    ``Client.predict`` predicts with the *current* node; a contextual run's recommendations
+    need the GP whatever generated the last trial (a budget of Sobol points only, too)."""
     generation_node = strategy.nodes_by_name[node]
     generation_node._fit(experiment=strategy.experiment)
     (spec,) = generation_node.generator_specs
