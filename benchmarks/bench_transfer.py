@@ -2,7 +2,7 @@
 
     python benchmarks/bench_transfer.py [--robot 'robot=allibot_lab'] [--tasks thesis3d,gait5d]
         [--arms cold,nominal,calibrated,misleading] [--seeds 10] [--evaluations 15]
-        [--calibration-trials 3] [--misleading 'terrain=slip'] [--reference-points 128]
+        [--calibration-trials 3] [--misleading 'terrain=slip'] [--reference-points 128] [--jobs 1]
 
 The "robot" is a stand-in the model does not share its physics with: ``--robot`` overrides
 on the nominal config (default ``robot=allibot_lab``, conf/robot/allibot_lab.yaml, on MuJoCo;
@@ -23,7 +23,9 @@ optimization of ``--evaluations`` (K_E) per arm, through ``run_optimize`` as the
 The priors and the calibration are made once per task (seed 0) and shared by every seed.
 Each seed's figures are kept in benchmarks/out/transfer_<task>@<robot>.json, and the table
 is over every seed there: ``--first-seed 5 --seeds 5`` adds seeds 5-9 to an earlier run's
-0-4 (delete the file to start over).
+0-4 (delete the file to start over). ``--jobs 2`` runs two seeds at once, each in a process of
+its own: the figures are those of one process (a seed's runs depend only on its seed), the
+wall times are each run's beside the other.
 Printed per task and arm: robot evaluations until the best observed point's true value is
 within 95 % of the stand-in's optimum (median and quartiles; a run that never gets there
 counts as K_E + 1, shown ``>K_E``), the true value at K_E = 5, 10, 15 as a % of the
@@ -41,12 +43,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import shlex
+import shutil
 import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
+from multiprocessing.util import Finalize
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -144,7 +151,9 @@ def robot_run(
     start = time.perf_counter()
     run_dir = optimize(overrides, f"{arm}-{seed}")
     wall = time.perf_counter() - start
-    return load_result(run_dir / RESULT_FILE), wall
+    result = load_result(run_dir / RESULT_FILE)
+    shutil.rmtree(run_dir)  # its figures are in the result
+    return result, wall
 
 
 def best_observed_values(result: OptimizationResult, truth: SimulatorObjective, names: list[str]) -> list[float]:
@@ -175,9 +184,13 @@ def load_runs(path: Path) -> dict[str, dict[str, dict]]:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
+def stand_in(task: Task, robot: list[str]) -> Task:
+    """The task on the stand-in robot (its name keys the sweep's cache and the results file)."""
+    return Task(f"{task.name}@{'_'.join(robot).replace('=', '-') or 'nominal'}", [*task.overrides, *robot])
+
+
 def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
-    robot_task = Task(f"{task.name}@{'_'.join(robot).replace('=', '-') or 'nominal'}", [*task.overrides, *robot])
-    names = list(task.bounds())
+    robot_task = stand_in(task, robot)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     print(
         f"\n{task.name} on the stand-in ({' '.join(robot)}), K_E {args.evaluations}, "
@@ -187,29 +200,64 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
     priors = make_priors(task, robot, args)
     path = results_file(robot_task)
     saved = load_runs(path)
-    for seed in seeds:
-        truth = SimulatorObjective(robot_task.overrides, seed, confirm=3)
-        try:
-            for arm in args.arms:
-                result, wall = robot_run(task, robot, arm, priors, seed, args)
-                run = ArmRun(
-                    best_observed_values(result, truth, names), result.prior.weight if result.prior else None, wall
-                )
-                saved.setdefault(arm, {})[str(seed)] = asdict(run)
-                OUT_DIR.mkdir(exist_ok=True)
-                path.write_text(json.dumps(saved, indent=1))
-                weight = "" if run.weight is None else f", weight {run.weight:.2f}"
-                print(
-                    f"  seed {seed} {arm:10s} "
-                    + " ".join(f"{v:.2f}" for v in run.values)
-                    + f"  ({wall:.0f} s{weight})"
-                )
-        finally:
-            truth.close()
+    for seed, seed_runs in seed_results(task, robot, priors, seeds, args):
+        for arm, run in seed_runs.items():
+            saved.setdefault(arm, {})[str(seed)] = asdict(run)
+            weight = "" if run.weight is None else f", weight {run.weight:.2f}"
+            print(
+                f"  seed {seed} {arm:10s} "
+                + " ".join(f"{v:.2f}" for v in run.values)
+                + f"  ({run.wall_s:.0f} s{weight})"
+            )
+        OUT_DIR.mkdir(exist_ok=True)
+        path.write_text(json.dumps(saved, indent=1))
     runs = {
         arm: [ArmRun(**r) for _, r in sorted(saved[arm].items(), key=lambda kv: int(kv[0]))] for arm in args.arms
     }
     print_table(task.name, runs, sweep_best, priors.spent, args.evaluations, path)
+
+
+def run_seed(
+    task: Task, robot: list[str], priors: Priors, seed: int, args: argparse.Namespace
+) -> dict[str, ArmRun]:
+    """One seed: a robot optimization per arm, each scored by the stand-in's true values."""
+    names = list(task.bounds())
+    robot_task = stand_in(task, robot)
+    truth = SimulatorObjective(robot_task.overrides, seed, confirm=3)
+    runs = {}
+    try:
+        for arm in args.arms:
+            result, wall = robot_run(task, robot, arm, priors, seed, args)
+            runs[arm] = ArmRun(
+                best_observed_values(result, truth, names), result.prior.weight if result.prior else None, wall
+            )
+    finally:
+        truth.close()
+    return runs
+
+
+def seed_results(
+    task: Task, robot: list[str], priors: Priors, seeds: range, args: argparse.Namespace
+) -> Iterator[tuple[int, dict[str, ArmRun]]]:
+    """Each seed's runs as it finishes: one after another, or ``--jobs`` seeds at once in processes of
+    their own (a seed's figures do not depend on which process runs it or beside what)."""
+    if args.jobs <= 1:
+        for seed in seeds:
+            yield seed, run_seed(task, robot, priors, seed, args)
+        return
+    # spawn: fresh interpreters, not forks of one holding torch's threads
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(args.jobs, mp_context=context, initializer=seed_worker) as pool:
+        futures = {pool.submit(run_seed, task, robot, priors, seed, args): seed for seed in seeds}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+def seed_worker() -> None:
+    """A seed process: quiet like this one, and its scratch folder removed when it ends (a pool's
+    processes end without running ``atexit``)."""
+    quiet()
+    Finalize(None, shutil.rmtree, args=(SCRATCH,), kwargs={"ignore_errors": True}, exitpriority=0)
 
 
 def print_table(
@@ -259,6 +307,7 @@ def main() -> None:
     parser.add_argument("--calibration-trials", type=int, default=3)
     parser.add_argument("--misleading", default="terrain=slip", help="the misleading prior's overrides")
     parser.add_argument("--reference-points", type=int, default=128)
+    parser.add_argument("--jobs", type=int, default=1, help="seeds at once, each in a process of its own")
     args = parser.parse_args()
     args.arms = args.arms.split(",")
     args.misleading = shlex.split(args.misleading)
