@@ -1,6 +1,7 @@
 """Both cores: the default optimization on one and two workers, and the slope study's parallel speed-up.
 
-    python benchmarks/bench_parallel.py [--budget 4] [--jobs 2] [--before DIR] [--rounds 1] [--skip-sweep]
+    python benchmarks/bench_parallel.py [--budget 4] [--repeats 1] [--jobs 2] [--seeds 1] [--before DIR]
+        [--rounds 1] [--skip-sweep] [--ceiling]
 
 In one run, each in a fresh folder:
 
@@ -8,8 +9,12 @@ In one run, each in a fresh folder:
   ``optimizer.workers=1`` (one episode at a time) and ``optimizer.workers=2``, wall time from
   launch to exit, and their ratio; with ``--before DIR`` also the same command run from
   another checkout (e.g. ``git worktree add /tmp/before <commit>``), the figure to beat;
-- ``experiment=slope_study`` (11 slopes, one seed, a small budget) with Hydra's basic
-  launcher and with ``hydra/launcher=joblib``, wall times and their ratio.
+- ``experiment=slope_study`` (11 slopes, ``--seeds`` seeds: 1 by default, the preset's 2; a
+  small budget; ``--budget 15 --repeats 3 --seeds 2`` is the preset itself) with Hydra's basic
+  launcher and with ``hydra/launcher=joblib``, wall times and their ratio, and the most the
+  jobs' number allows on ``--jobs`` workers (11 jobs on 2: 6 rounds, 11/6 = 1.83x);
+- with ``--ceiling``, the same basic-launcher sweep twice at once, two processes: what two
+  such streams of work gain on this machine with no launcher at all (2 x one alone / both).
 
 Each figure comes with the CPU time the processes took, which the rest of the machine's load
 changes far less than their wall time. Figures, not assertions: compare ratios within one
@@ -50,11 +55,21 @@ def children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+def allibot_env(source: Path) -> dict[str, str]:
+    """The environment that runs the package (and its Hydra plugins) from ``source``."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(source), str(source / "plugins")])}
+
+
 def timed_allibot(folder: Path, args: list[str], source: Path = ROOT) -> Timing:
     """``python -m allibot args`` in ``folder``, the package taken from ``source``."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(source), str(source / "plugins")])}
     cpu, start = children_cpu_s(), time.perf_counter()
-    subprocess.run([sys.executable, "-m", "allibot", *args], cwd=folder, check=True, capture_output=True, env=env)
+    subprocess.run(
+        [sys.executable, "-m", "allibot", *args],
+        cwd=folder,
+        check=True,
+        capture_output=True,
+        env=allibot_env(source),
+    )
     return Timing(time.perf_counter() - start, children_cpu_s() - cpu)
 
 
@@ -63,17 +78,38 @@ def default_optimization(workers: int | None, source: Path = ROOT) -> Timing:
         return timed_allibot(Path(folder), [] if workers is None else [f"optimizer.workers={workers}"], source)
 
 
-def sweep(launcher: list[str], budget: int) -> Timing:
-    args = [
+def sweep_args(launcher: list[str], budget: int, repeats: int, seeds: int) -> list[str]:
+    return [
         "-m",
         "experiment=slope_study",
-        "hydra.sweeper.params.seed='0'",
+        f"hydra.sweeper.params.seed='{','.join(str(s) for s in range(seeds))}'",
         f"optimizer.max_evaluations={budget}",
-        "optimizer.repeats=1",
+        f"optimizer.repeats={repeats}",
         *launcher,
     ]
+
+
+def sweep(launcher: list[str], budget: int, repeats: int, seeds: int) -> Timing:
     with tempfile.TemporaryDirectory() as folder:
-        return timed_allibot(Path(folder), args)
+        return timed_allibot(Path(folder), sweep_args(launcher, budget, repeats, seeds))
+
+
+def two_sweeps_at_once(budget: int, repeats: int, seeds: int) -> Timing:
+    """The basic-launcher sweep twice, started together, each in its own folder and process."""
+    with tempfile.TemporaryDirectory() as first, tempfile.TemporaryDirectory() as second:
+        cpu, start = children_cpu_s(), time.perf_counter()
+        command = [sys.executable, "-m", "allibot", *sweep_args([], budget, repeats, seeds)]
+        logs = [open(Path(f) / "sweep.log", "w") for f in (first, second)]  # noqa: SIM115 - closed below
+        runs = [
+            subprocess.Popen(command, cwd=f, stdout=log, stderr=log, env=allibot_env(ROOT))
+            for f, log in zip((first, second), logs, strict=True)
+        ]
+        codes = [run.wait() for run in runs]
+        for log in logs:
+            log.close()
+        if any(codes):
+            raise SystemExit("a sweep of the ceiling failed:\n" + (Path(first) / "sweep.log").read_text()[-2000:])
+        return Timing(time.perf_counter() - start, children_cpu_s() - cpu)
 
 
 def report_default(rounds_wanted: int, before_checkout: Path | None) -> None:
@@ -97,10 +133,13 @@ def report_default(rounds_wanted: int, before_checkout: Path | None) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", type=int, default=4)
+    parser.add_argument("--budget", type=int, default=4, help="the slope study's K_E")
+    parser.add_argument("--repeats", type=int, default=1, help="the slope study's runs per point")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--before", type=Path, help="another checkout whose default optimization to time too")
+    parser.add_argument("--seeds", type=int, default=1, help="slope-study seeds: 11 jobs each")
     parser.add_argument("--skip-sweep", action="store_true", help="only the default optimization")
+    parser.add_argument("--ceiling", action="store_true", help="also the basic sweep twice at once")
     parser.add_argument("--rounds", type=int, default=1, help="runs of each kind, interleaved (0: none)")
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores")
@@ -108,12 +147,20 @@ def main() -> None:
         report_default(args.rounds, args.before)
     if args.skip_sweep:
         return
-    basic = sweep([], args.budget)
-    parallel = sweep(["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"], args.budget)
-    print(f"slope study, 11 jobs, K_E={args.budget}, 1 repeat")
+    jobs = 11 * args.seeds
+    study = (args.budget, args.repeats, args.seeds)
+    basic = sweep([], *study)
+    parallel = sweep(["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"], *study)
+    print(f"slope study, {jobs} jobs, K_E={args.budget}, {args.repeats} repeat(s)")
     print(f"  basic launcher       : {basic}")
     print(f"  joblib ({args.jobs} jobs)      : {parallel}")
     print(f"  speed-up             : {basic.wall_s / parallel.wall_s:7.2f}x")
+    rounds = -(-jobs // args.jobs)
+    print(f"  jobs allow at most   : {jobs / rounds:7.2f}x ({jobs} jobs in {rounds} rounds of {args.jobs})")
+    if args.ceiling:
+        both = two_sweeps_at_once(*study)
+        print(f"  two basic at once    : {both}")
+        print(f"  ceiling (2 x one / both): {2 * basic.wall_s / both.wall_s:4.2f}x")
 
 
 if __name__ == "__main__":
