@@ -94,6 +94,7 @@ class Backend(ABC):
     def __init__(self, config: BackendConfig, geometry: RobotGeometry, control_period_s: float) -> None:
         self.config = config
         self.geometry = geometry
+        self.control_period_s = control_period_s
         self.limits_rad = np.radians(geometry.joint_limits_deg)
         self._lowest_rad = -self.limits_rad
         # A servo moves at most this far between two commands.

@@ -10,6 +10,7 @@ import numpy as np
 
 from allibot.backends.base import SETTLE_S, Observation, SimulatorBackend
 from allibot.backends.config import MujocoBackendConfig, TerrainConfig
+from allibot.backends.mujoco_history import ServoHistory
 from allibot.backends.mujoco_model import build_spec
 from allibot.robot.geometry import JOINT_NAMES
 
@@ -58,8 +59,14 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
             self.config.solver_iterations,
             ground=self.water is None,
         )
+        # The energy meter's τ and ω of every step of a period, from MuJoCo's own sensor history;
+        # the actuators in the model's order, the order the meter has always summed them in.
+        steps_per_period = max(1, round(self.control_period_s / self.config.timestep))
+        self.servo_history = ServoHistory([actuator.name for actuator in self.spec.actuators], steps_per_period)
+        self.servo_history.add_sensors(self.spec)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
+        self.servo_history.bind(self.model, self.data)
         self._actuators = np.array([self.model.actuator(n).id for n in JOINT_NAMES])
         self._joint_qpos = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in JOINT_NAMES])
         self._red = self.model.site("red_marker").id
@@ -74,8 +81,6 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._site_xpos, self._xmat, self._xpos = self.data.site_xpos, self.data.xmat, self.data.xpos
         self._warnings = self.data.warning.number  # how often each warning fired (a view too)
-        # The 12 actuators are the servos (in the model's order: the energy meter only sums them).
-        self._servo_force, self._servo_velocity = self.data.actuator_force, self.data.actuator_velocity
 
     def _reset(self, rng: np.random.Generator) -> Observation:
         mujoco.mj_resetData(self.model, self.data)
@@ -90,25 +95,24 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
         self._ctrl[self._actuators] = setpoint_rad
-        steps = max(1, round(duration / self.model.opt.timestep))
-        torque, velocity = self.energy_meter.buffers(steps)
-        self._step(steps, torque, velocity)
-        self.energy_meter.add(torque, velocity, self.model.opt.timestep)
+        timestep = self.model.opt.timestep
+        remaining = max(1, round(duration / timestep))
+        while remaining:  # one stretch a period, unless a caller's period is longer than the history
+            steps = min(remaining, self.servo_history.samples)
+            self._step(steps)
+            self.energy_meter.add(*self.servo_history.last(steps), timestep)
+            remaining -= steps
         return self._observe()
 
-    def _step(self, n: int, torque: np.ndarray | None = None, velocity: np.ndarray | None = None) -> None:
-        """``n`` physics steps; with ``torque`` and ``velocity`` ((n, 12)), step k's servo forces and
-        velocities in row k, both of the state the step started from (the pair its force acted on)."""
-        if self.water is None and torque is None:
+    def _step(self, n: int) -> None:
+        """``n`` physics steps: in one call on the ground (the GIL released for all of them), one at a
+        time on water, whose forces depend on the state and are refreshed before every step."""
+        if self.water is None:
             mujoco.mj_step(self.model, self.data, nstep=n)
             return
-        for k in range(n):
-            if self.water is not None:  # the water's forces depend on the state: refresh them every step
-                self._apply_water()
+        for _ in range(n):
+            self._apply_water()
             mujoco.mj_step(self.model, self.data)
-            if torque is not None:
-                torque[k] = self._servo_force
-                velocity[k] = self._servo_velocity
 
     def _apply_water(self) -> None:
         d, links = self.data, self._links
