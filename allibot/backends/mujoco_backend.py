@@ -19,11 +19,11 @@ logger = logging.getLogger(__name__)
 # working folder; the episode reports the failed run itself.
 mujoco.set_mju_user_warning(lambda message: logger.info("MuJoCo: %s", message))
 
-DIVERGENCE_WARNINGS = [
+BADQPOS, BADQVEL, BADQACC = (
     int(mujoco.mjtWarning.mjWARN_BADQPOS),
     int(mujoco.mjtWarning.mjWARN_BADQVEL),
     int(mujoco.mjtWarning.mjWARN_BADQACC),
-]
+)
 
 
 class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
@@ -128,7 +128,8 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
 
     def _diverged(self) -> bool:
         """MuJoCo resets a diverged state by itself (and warns): count that as a blow-up too."""
-        return bool(self._warnings[DIVERGENCE_WARNINGS].any())
+        warnings = self._warnings  # three reads, not a fancy index: every tick asks
+        return bool(warnings[BADQPOS] or warnings[BADQVEL] or warnings[BADQACC])
 
     def _observe(self) -> Observation:
         finite = bool(np.isfinite(self._qpos).all() and np.isfinite(self._qvel).all() and not self._diverged())

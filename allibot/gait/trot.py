@@ -10,6 +10,8 @@ import numpy as np
 from allibot.gait.base import N_BODY, SIDE_SIGN, Gait, JointTargets, SteeringOffsets
 from allibot.gait.cycloid import cycloid
 
+BODY_INDEX = np.arange(N_BODY)  # i − 1 of eq. 5, head to tail
+
 
 def hip_stroke(u: float) -> float:
     """Hip 1 and 2 curve, normalised to [-1, 1], at cycle fraction u = t/T ∈ [0, 1).
@@ -75,5 +77,4 @@ class TrotGait(Gait):
 
 def body_wave(t: float, amplitude: float, period: float, phase_lag: float, phase: float) -> np.ndarray:
     """Eq. 5 without the offset: A_B sin(2π(t/T + phase) + 2π Δφ (i − 1)), i = 1..4 head to tail."""
-    i = np.arange(N_BODY)
-    return amplitude * np.sin(2.0 * math.pi * (t / period + phase) + 2.0 * math.pi * phase_lag * i)
+    return amplitude * np.sin(2.0 * math.pi * (t / period + phase) + 2.0 * math.pi * phase_lag * BODY_INDEX)
