@@ -2,7 +2,8 @@
 
 A run uses its cores twice: ``optimizer.workers`` episodes at once, and torch's threads in
 the GP fits. Two joblib jobs on two cores that each took both would oversubscribe them;
-each job takes ``cores / jobs`` episode workers instead (joblib's loky workers also start
+each job takes its share, ``cores / jobs`` (``experiment.workers_for`` runs 1.5 episode
+threads per core of it, one on a single core; joblib's loky workers also start
 with ``OMP_NUM_THREADS`` at ``cores // n_jobs``). The GP fits take one thread in every run
 (``limit_torch_threads``). Ray and Slurm give a job its own CPUs, which its CPU affinity says.
 """

@@ -116,9 +116,13 @@ def episode_seed(seed: int, point: int, repeat: int, attempt: int = 0) -> int:
 
 
 def workers_for(cfg: DictConfig) -> int:
-    """Episodes a point runs at once: ``optimizer.workers``, 0 meaning this job's share of the cores
-    (all of them, or ``cores / jobs`` when a launcher runs jobs beside it) on MuJoCo, which steps
-    without the GIL, and 1 on PyBullet, which holds it (threads would only take turns); a robot runs one."""
+    """Episodes a point runs at once: ``optimizer.workers``, 0 meaning, on MuJoCo, one and a half per
+    core of this job's share (all the cores, or ``cores / jobs`` when a launcher runs jobs beside
+    it): an episode thread holds the GIL for about a third of each tick, its Python, so three
+    threads keep two cores busy where two leave them waiting on each other (the default
+    optimization: 24.5 s on 3 threads, 25.6 s on 2, 30.5 s on 1, side by side). A job with one
+    core runs one; PyBullet, which holds the GIL while it steps, runs one (threads would only
+    take turns); a robot runs one."""
     backend = OmegaConf.get_type(cfg.backend)
     if backend is RobotBackendConfig:
         return 1
@@ -129,7 +133,8 @@ def workers_for(cfg: DictConfig) -> int:
         return 1
     from allibot.cores import cores_per_job
 
-    return cores_per_job()
+    cores = cores_per_job()
+    return cores + cores // 2 if cores > 1 else 1
 
 
 class Experiment:

@@ -130,7 +130,7 @@ class OptimizerConfig:
     repeats: int = 3  # valid runs averaged per point
     max_retries: int = 2  # re-runs of a failed run (blow-up, lost link) before the point counts as failed
     confirm_repeats: int = 3  # fresh runs at the recommended point at the end; 0 skips them
-    workers: int = 0  # a point's repeats run at once on this many engines; 0: one per core (of this job's share)
+    workers: int = 0  # a point's repeats at once on this many engines; 0: 1.5 per core of this job's share
     exploration_ratio: float = 0.5  # EI-plus over-exploitation threshold t_σ
     incumbent: str = "posterior_mean"  # EI's incumbent, one of INCUMBENTS (MATLAB: posterior mean)
     noise: str = "fitted"  # one of NOISE_MODELS (MATLAB: one fitted noise level)
