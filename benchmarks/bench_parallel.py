@@ -1,4 +1,4 @@
-"""Both cores: the default optimization on one and two workers, and the slope study's parallel speed-up.
+"""Both cores: the default optimization on one to three workers, and the slope study's parallel speed-up.
 
     python benchmarks/bench_parallel.py [--budget 4] [--repeats 1] [--jobs 2] [--seeds 1] [--before DIR]
         [--rounds 1] [--skip-sweep] [--ceiling]
@@ -6,9 +6,10 @@
 In one run, each in a fresh folder:
 
 - ``python -m allibot`` (the thesis's default optimization: K_E 15, 3 repeats, MuJoCo) with
-  ``optimizer.workers=1`` (one episode at a time) and ``optimizer.workers=2``, wall time from
-  launch to exit, and their ratio; with ``--before DIR`` also the same command run from
-  another checkout (e.g. ``git worktree add /tmp/before <commit>``), the figure to beat;
+  ``optimizer.workers=1`` (one episode at a time), 2 and 3 (the default, ``workers=0``, on 2
+  cores), wall time from launch to exit, and their ratios; with ``--before DIR`` also the
+  same command run from another checkout (e.g. ``git worktree add /tmp/before <commit>``),
+  the figure to beat;
 - ``experiment=slope_study`` (11 slopes, ``--seeds`` seeds: 1 by default, the preset's 2; a
   small budget; ``--budget 15 --repeats 3 --seeds 2`` is the preset itself) with Hydra's basic
   launcher and with ``hydra/launcher=joblib``, wall times and their ratio, and the most the
@@ -114,21 +115,25 @@ def two_sweeps_at_once(budget: int, repeats: int, seeds: int) -> Timing:
 
 def report_default(rounds_wanted: int, before_checkout: Path | None) -> None:
     print("default optimization (python -m allibot: K_E 15, 3 repeats, MuJoCo), launch to exit")
-    rounds: dict[str, list[Timing]] = {"before": [], "one": [], "two": []}
+    counts = {"workers=1": 1, "workers=2": 2, "workers=3": 3}  # the default on 2 cores is 3 (workers=0)
+    rounds: dict[str, list[Timing]] = {"before": [], **{name: [] for name in counts}}
     for _ in range(rounds_wanted):  # interleaved, so that a burst of load elsewhere hits each alike
         if before_checkout:
             rounds["before"].append(default_optimization(None, before_checkout.resolve()))
-        rounds["one"].append(default_optimization(1))
-        rounds["two"].append(default_optimization(2))
-    before, one, two = (fastest(rounds[k]) if rounds[k] else None for k in ("before", "one", "two"))
+        for name, workers in counts.items():
+            rounds[name].append(default_optimization(workers))
     if rounds_wanted > 1:
         walls = "; ".join(f"{k} " + ", ".join(f"{t.wall_s:.1f}" for t in v) for k, v in rounds.items() if v)
         print(f"  fastest of {rounds_wanted} interleaved rounds (wall s: {walls})")
+    before = fastest(rounds["before"]) if rounds["before"] else None
     if before is not None:
         print(f"  before ({before_checkout}): {before}")
-    for name, run in (("workers=1", one), ("workers=2", two)):
+    for name in counts:
+        run = fastest(rounds[name])
         print(f"  {name:21s}: {run}" + (f"; {run.wall_s / before.wall_s:.2f} of before's wall" if before else ""))
-    print(f"  workers 1 / 2        : {one.wall_s / two.wall_s:7.2f}x")
+    one = fastest(rounds["workers=1"]).wall_s
+    for name in ("workers=2", "workers=3"):
+        print(f"  workers 1 / {name[-1]}        : {one / fastest(rounds[name]).wall_s:7.2f}x")
 
 
 def main() -> None:
