@@ -12,8 +12,9 @@ In one run, each in a fresh folder:
   the figure to beat;
 - ``experiment=slope_study`` (11 slopes, ``--seeds`` seeds: 1 by default, the preset's 2; a
   small budget; ``--budget 15 --repeats 3 --seeds 2`` is the preset itself) with Hydra's basic
-  launcher and with ``hydra/launcher=joblib``, wall times and their ratio, and the most the
-  jobs' number allows on ``--jobs`` workers (11 jobs on 2: 6 rounds, 11/6 = 1.83x);
+  launcher (as it runs, and with ``optimizer.workers=1``: one core, the baseline a launcher's
+  gain is counted from) and with ``hydra/launcher=joblib``, wall times and their ratios, and
+  the most the jobs' number allows on ``--jobs`` workers (11 jobs on 2: 6 rounds, 11/6 = 1.83x);
 - with ``--ceiling``, the same basic-launcher sweep twice at once, two processes: what two
   such streams of work gain on this machine with no launcher at all (2 x one alone / both).
 
@@ -155,11 +156,18 @@ def main() -> None:
     jobs = 11 * args.seeds
     study = (args.budget, args.repeats, args.seeds)
     basic = sweep([], *study)
+    # The basic launcher's one job at a time runs its repeats on every core (workers=0); on one
+    # worker it is the one-core baseline a launcher's gain is counted from (the same with 1 repeat).
+    one_core = sweep(["optimizer.workers=1"], *study) if args.repeats > 1 else basic
     parallel = sweep(["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"], *study)
     print(f"slope study, {jobs} jobs, K_E={args.budget}, {args.repeats} repeat(s)")
     print(f"  basic launcher       : {basic}")
+    if one_core is not basic:
+        print(f"  basic, workers=1     : {one_core}")
     print(f"  joblib ({args.jobs} jobs)      : {parallel}")
-    print(f"  speed-up             : {basic.wall_s / parallel.wall_s:7.2f}x")
+    print(f"  speed-up             : {basic.wall_s / parallel.wall_s:7.2f}x of basic")
+    if one_core is not basic:
+        print(f"                       : {one_core.wall_s / parallel.wall_s:7.2f}x of basic on one worker")
     rounds = -(-jobs // args.jobs)
     print(f"  jobs allow at most   : {jobs / rounds:7.2f}x ({jobs} jobs in {rounds} rounds of {args.jobs})")
     if args.ceiling:
