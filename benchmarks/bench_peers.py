@@ -439,29 +439,38 @@ def race(task: Task, adapter: Adapter, bounds: Bounds, budget: int, seed: int, c
 
 
 def reference(task: Task, points: int) -> tuple[float, Point]:
-    """The best mean speed of a scrambled Sobol sweep, 3 runs a point; cached per task and size."""
+    """The best mean speed of a scrambled Sobol sweep, 3 runs a point; cached per task and size.
+
+    The cache is written after every point, so a sweep that was stopped goes on from its last
+    point the next time (a point's runs depend only on the point and its index: the same sweep)."""
     path = CACHE_DIR / f"reference_{task.name}.json"
-    if path.exists():
-        cached = json.loads(path.read_text())
-        if cached["points"] == points:
-            return cached["best"], cached["params"]
+    cached = json.loads(path.read_text()) if path.exists() else {}
+    if cached and cached["points"] != points:
         print(f"{path.name} holds {cached['points']} points, not {points}: sweeping again")
+        cached = {}
+    done = cached.get("done", points) if cached else 0  # a cache without "done" is a finished sweep
+    best, best_point = (cached["best"], cached["params"]) if cached else (-math.inf, {})
+    if done == points:
+        return best, best_point
+    if done:
+        print(f"{task.name}: reference sweep goes on from point {done} of {points}")
     bounds = task.bounds()
     objective = SimulatorObjective(task.overrides or [], seed=0, confirm=1)
-    start, best, best_point = time.perf_counter(), -math.inf, {}
+    start = time.perf_counter()
+    CACHE_DIR.mkdir(exist_ok=True)
     try:
         unit = qmc.Sobol(len(bounds), scramble=True, seed=REFERENCE_SEED).random(points)
         for i, point in enumerate(scaled(unit, bounds)):
+            if i < done:
+                continue
             speed = objective.speed(point, objective.repeats, SWEEP_POINT + i)
             if speed > best:
                 best, best_point = speed, point
+            record = {"points": points, "repeats": objective.repeats, "best": best, "params": best_point}
+            path.write_text(json.dumps(record if i + 1 == points else {**record, "done": i + 1}))
     finally:
         objective.close()
-    CACHE_DIR.mkdir(exist_ok=True)
-    path.write_text(
-        json.dumps({"points": points, "repeats": objective.repeats, "best": best, "params": best_point})
-    )
-    print(f"{task.name}: reference sweep of {points} points took {time.perf_counter() - start:.0f} s")
+    print(f"{task.name}: reference sweep of {points} points took {time.perf_counter() - start:.0f} s (this part)")
     return best, best_point
 
 
