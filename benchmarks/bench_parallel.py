@@ -114,27 +114,29 @@ def two_sweeps_at_once(budget: int, repeats: int, seeds: int) -> Timing:
         return Timing(time.perf_counter() - start, children_cpu_s() - cpu)
 
 
+WORKER_COUNTS = (1, 2, 3)  # optimizer.workers timed; 3 is the default (workers=0) on 2 cores
+
+
 def report_default(rounds_wanted: int, before_checkout: Path | None) -> None:
     print("default optimization (python -m allibot: K_E 15, 3 repeats, MuJoCo), launch to exit")
-    counts = {"workers=1": 1, "workers=2": 2, "workers=3": 3}  # the default on 2 cores is 3 (workers=0)
-    rounds: dict[str, list[Timing]] = {"before": [], **{name: [] for name in counts}}
+    rounds: dict[str, list[Timing]] = {"before": [], **{f"workers={w}": [] for w in WORKER_COUNTS}}
     for _ in range(rounds_wanted):  # interleaved, so that a burst of load elsewhere hits each alike
         if before_checkout:
             rounds["before"].append(default_optimization(None, before_checkout.resolve()))
-        for name, workers in counts.items():
-            rounds[name].append(default_optimization(workers))
+        for workers in WORKER_COUNTS:
+            rounds[f"workers={workers}"].append(default_optimization(workers))
     if rounds_wanted > 1:
         walls = "; ".join(f"{k} " + ", ".join(f"{t.wall_s:.1f}" for t in v) for k, v in rounds.items() if v)
         print(f"  fastest of {rounds_wanted} interleaved rounds (wall s: {walls})")
     before = fastest(rounds["before"]) if rounds["before"] else None
     if before is not None:
         print(f"  before ({before_checkout}): {before}")
-    for name in counts:
-        run = fastest(rounds[name])
+    best = {workers: fastest(rounds[f"workers={workers}"]) for workers in WORKER_COUNTS}
+    for workers, run in best.items():
+        name = f"workers={workers}"
         print(f"  {name:21s}: {run}" + (f"; {run.wall_s / before.wall_s:.2f} of before's wall" if before else ""))
-    one = fastest(rounds["workers=1"]).wall_s
-    for name in ("workers=2", "workers=3"):
-        print(f"  workers 1 / {name[-1]}        : {one / fastest(rounds[name]).wall_s:7.2f}x")
+    for workers in WORKER_COUNTS[1:]:
+        print(f"  workers 1 / {workers}        : {best[1].wall_s / best[workers].wall_s:7.2f}x")
 
 
 def main() -> None:
