@@ -122,7 +122,7 @@ def _validate_optimizer(opt: DictConfig) -> None:
         f"optimizer.strategy: '{opt.strategy}' is unknown; allowed: {', '.join(STRATEGIES)}",
     )
     _require(opt.exploration_ratio > 0, f"optimizer.exploration_ratio: {opt.exploration_ratio} must be > 0")
-    _require(opt.workers >= 0, f"optimizer.workers: {opt.workers} must be >= 0 (0: one per core)")
+    _require(opt.workers >= 0, f"optimizer.workers: {opt.workers} must be >= 0 (0: 1.5 per core on MuJoCo)")
     _require(opt.repeats >= 1, f"optimizer.repeats: {opt.repeats} must be a whole number >= 1")
     _require(opt.max_retries >= 0, f"optimizer.max_retries: {opt.max_retries} must be a whole number >= 0")
     _require(
