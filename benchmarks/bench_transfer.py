@@ -21,11 +21,13 @@ optimization of ``--evaluations`` (K_E) per arm, through ``run_optimize`` as the
   (``--misleading``, default the slippery floor).
 
 The priors and the calibration are made once per task (seed 0) and shared by every seed.
-Each seed's figures are kept in benchmarks/out/transfer_<task>@<robot>.json, and the table
-is over every seed there: ``--first-seed 5 --seeds 5`` adds seeds 5-9 to an earlier run's
-0-4 (delete the file to start over). ``--jobs 2`` runs two seeds at once, each in a process of
-its own: the figures are those of one process (a seed's runs depend only on its seed), the
-wall times are each run's beside the other.
+Each (seed, arm)'s figures are kept in benchmarks/out/transfer_<task>@<robot>.json as soon
+as its run ends, and the table is over every seed there: ``--first-seed 5 --seeds 5`` adds
+seeds 5-9 to an earlier run's 0-4, and an invocation that was stopped goes on where it
+stopped, the runs already in the file kept (delete the file to start over). ``--jobs 2``
+runs two (seed, arm) optimizations at once, each in a process of its own: the figures are
+those of one process (a run depends only on its seed and arm), the wall times are each
+run's beside the other.
 Printed per task and arm: robot evaluations until the best observed point's true value is
 within 95 % of the stand-in's optimum (median and quartiles; a run that never gets there
 counts as K_E + 1, shown ``>K_E``), the true value at K_E = 5, 10, 15 as a % of the
@@ -90,10 +92,9 @@ class ArmRun:
 
 @dataclass
 class Priors:
-    """Per task: the prior run dir of each arm, and the robot evaluations the arm spent before its run."""
+    """Per task: the prior run dirs of each arm."""
 
     dirs: dict[str, list[str]] = field(default_factory=dict)
-    spent: dict[str, int] = field(default_factory=dict)
 
 
 def optimize(overrides: list[str], name: str, calibration: str | None = None) -> Path:
@@ -132,7 +133,6 @@ def make_priors(task: Task, robot: list[str], args: argparse.Namespace) -> Prior
         fitted = run_calibrate(cfg, cal_dir, progress=Quiet())
         print(f"  calibrated on {trials} robot trials + baseline: " + describe_fit(fitted))
         priors.dirs["calibrated"] = [str(optimize(base, "calibrated", str(cal_dir / "calibrated.yaml")))]
-        priors.spent["calibrated"] = trials
     print(f"  priors made in {time.perf_counter() - start:.0f} s")
     return priors
 
@@ -197,11 +197,15 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
         f"seeds {seeds.start}-{seeds.stop - 1}"
     )
     sweep_best, _ = reference(robot_task, args.reference_points)
-    priors = make_priors(task, robot, args)
     path = results_file(robot_task)
     saved = load_runs(path)
-    for seed, seed_runs in seed_results(task, robot, priors, seeds, args):
-        for arm, run in seed_runs.items():
+    # A (seed, arm) already in the file is kept: a stopped invocation goes on where it stopped.
+    todo = [(seed, arm) for seed in seeds for arm in args.arms if str(seed) not in saved.get(arm, {})]
+    if len(todo) < len(seeds) * len(args.arms):
+        print(f"  {len(seeds) * len(args.arms) - len(todo)} (seed, arm) runs already in {path.name}: kept")
+    if todo:
+        priors = make_priors(task, robot, args)
+        for seed, arm, run in arm_results(task, robot, priors, todo, args):
             saved.setdefault(arm, {})[str(seed)] = asdict(run)
             weight = "" if run.weight is None else f", weight {run.weight:.2f}"
             print(
@@ -209,52 +213,51 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
                 + " ".join(f"{v:.2f}" for v in run.values)
                 + f"  ({run.wall_s:.0f} s{weight})"
             )
-        OUT_DIR.mkdir(exist_ok=True)
-        path.write_text(json.dumps(saved, indent=1))
+            OUT_DIR.mkdir(exist_ok=True)
+            path.write_text(
+                json.dumps(saved, indent=1)
+            )  # after every arm: a stop loses at most the runs under way
     runs = {
         arm: [ArmRun(**r) for _, r in sorted(saved[arm].items(), key=lambda kv: int(kv[0]))] for arm in args.arms
     }
-    print_table(task.name, runs, sweep_best, priors.spent, args.evaluations, path)
+    print_table(task.name, runs, sweep_best, calibration_spent(args), args.evaluations, path)
 
 
-def run_seed(
-    task: Task, robot: list[str], priors: Priors, seed: int, args: argparse.Namespace
-) -> dict[str, ArmRun]:
-    """One seed: a robot optimization per arm, each scored by the stand-in's true values."""
-    names = list(task.bounds())
-    robot_task = stand_in(task, robot)
-    truth = SimulatorObjective(robot_task.overrides, seed, confirm=3)
-    runs = {}
+def calibration_spent(args: argparse.Namespace) -> dict[str, int]:
+    """The robot evaluations each arm spends before its run (the calibration's trials)."""
+    return {"calibrated": args.calibration_trials} if "calibrated" in args.arms else {}
+
+
+def run_arm(task: Task, robot: list[str], priors: Priors, seed: int, arm: str, args: argparse.Namespace) -> ArmRun:
+    """One robot optimization, scored by the stand-in's true values (3 fresh runs per best point)."""
+    truth = SimulatorObjective(stand_in(task, robot).overrides, seed, confirm=3)
     try:
-        for arm in args.arms:
-            result, wall = robot_run(task, robot, arm, priors, seed, args)
-            runs[arm] = ArmRun(
-                best_observed_values(result, truth, names), result.prior.weight if result.prior else None, wall
-            )
+        result, wall = robot_run(task, robot, arm, priors, seed, args)
+        values = best_observed_values(result, truth, list(task.bounds()))
     finally:
         truth.close()
-    return runs
+    return ArmRun(values, result.prior.weight if result.prior else None, wall)
 
 
-def seed_results(
-    task: Task, robot: list[str], priors: Priors, seeds: range, args: argparse.Namespace
-) -> Iterator[tuple[int, dict[str, ArmRun]]]:
-    """Each seed's runs as it finishes: one after another, or ``--jobs`` seeds at once in processes of
-    their own (a seed's figures do not depend on which process runs it or beside what)."""
+def arm_results(
+    task: Task, robot: list[str], priors: Priors, todo: list[tuple[int, str]], args: argparse.Namespace
+) -> Iterator[tuple[int, str, ArmRun]]:
+    """Each (seed, arm)'s run as it finishes: one after another, or ``--jobs`` at once in processes of
+    their own (a run's figures depend only on its seed and arm, not on which process runs it or beside what)."""
     if args.jobs <= 1:
-        for seed in seeds:
-            yield seed, run_seed(task, robot, priors, seed, args)
+        for seed, arm in todo:
+            yield seed, arm, run_arm(task, robot, priors, seed, arm, args)
         return
     # spawn: fresh interpreters, not forks of one holding torch's threads
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(args.jobs, mp_context=context, initializer=seed_worker) as pool:
-        futures = {pool.submit(run_seed, task, robot, priors, seed, args): seed for seed in seeds}
+    with ProcessPoolExecutor(args.jobs, mp_context=context, initializer=job_worker) as pool:
+        futures = {pool.submit(run_arm, task, robot, priors, seed, arm, args): (seed, arm) for seed, arm in todo}
         for future in as_completed(futures):
-            yield futures[future], future.result()
+            yield *futures[future], future.result()
 
 
-def seed_worker() -> None:
-    """A seed process: quiet like this one, and its scratch folder removed when it ends (a pool's
+def job_worker() -> None:
+    """A job's process: quiet like this one, and its scratch folder removed when it ends (a pool's
     processes end without running ``atexit``)."""
     quiet()
     Finalize(None, shutil.rmtree, args=(SCRATCH,), kwargs={"ignore_errors": True}, exitpriority=0)
@@ -307,7 +310,9 @@ def main() -> None:
     parser.add_argument("--calibration-trials", type=int, default=3)
     parser.add_argument("--misleading", default="terrain=slip", help="the misleading prior's overrides")
     parser.add_argument("--reference-points", type=int, default=128)
-    parser.add_argument("--jobs", type=int, default=1, help="seeds at once, each in a process of its own")
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="(seed, arm) runs at once, each in a process of its own"
+    )
     args = parser.parse_args()
     args.arms = args.arms.split(",")
     args.misleading = shlex.split(args.misleading)
