@@ -34,7 +34,7 @@ counts as K_E + 1, shown ``>K_E``), the true value at K_E = 5, 10, 15 as a % of 
 optimum, the prior weight the GP ended with, and the wall time per robot optimization. A
 point's true value is the mean of 3 fresh runs (``bench_peers.SimulatorObjective``); the
 optimum is the best of a dense Sobol sweep on the stand-in (``--reference-points`` × 3
-runs, cached in benchmarks/.cache/) and every true value measured here.
+runs, made after the runs and cached in benchmarks/.cache/) and every true value measured here.
 
 How long on the 2-core machine (MuJoCo stand-in): a robot optimization takes about 25 s,
 so 2 tasks × 4 arms × 10 seeds about 35 min; the priors, the calibration (about 2 min a
@@ -196,7 +196,6 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
         f"\n{task.name} on the stand-in ({' '.join(robot)}), K_E {args.evaluations}, "
         f"seeds {seeds.start}-{seeds.stop - 1}"
     )
-    sweep_best, _ = reference(robot_task, args.reference_points)
     path = results_file(robot_task)
     saved = load_runs(path)
     # A (seed, arm) already in the file is kept: a stopped invocation goes on where it stopped.
@@ -213,10 +212,11 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
                 + " ".join(f"{v:.2f}" for v in run.values)
                 + f"  ({run.wall_s:.0f} s{weight})"
             )
+            # After every run: a stop loses at most the runs under way.
             OUT_DIR.mkdir(exist_ok=True)
-            path.write_text(
-                json.dumps(saved, indent=1)
-            )  # after every arm: a stop loses at most the runs under way
+            path.write_text(json.dumps(saved, indent=1))
+    # The sweep after the runs: it only bounds the optimum in the table (and is cached once made).
+    sweep_best, _ = reference(robot_task, args.reference_points)
     runs = {
         arm: [ArmRun(**r) for _, r in sorted(saved[arm].items(), key=lambda kv: int(kv[0]))] for arm in args.arms
     }
