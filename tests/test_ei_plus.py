@@ -59,7 +59,7 @@ def test_inflating_the_signal_variance_raises_posterior_variance_between_observa
     inflated = with_inflated_signal_variance(model, 10.0)
     after, _ = posterior_and_noise_std(inflated, x)
     assert torch.all(after > before)
-    assert float(model.covar_module.outputscale) == pytest.approx(1.0)  # the fitted model is untouched
+    assert model.covar_module.outputscale.item() == pytest.approx(1.0)  # the fitted model is untouched
 
 
 def test_rule_fires_inside_an_ax_run_that_keeps_sampling_one_corner(caplog):
