@@ -19,6 +19,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from allibot.config.compose import CONF_DIR, apply_calibration
+from allibot.config.help import app_help, wants_help
 from allibot.config.preflight import preflight
 from allibot.config.schema import register_configs
 from allibot.config.validate import validate, warnings_for
@@ -89,6 +90,9 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
 
 def main() -> None:
     register_configs()
+    if wants_help(sys.argv[1:]) and (page := app_help(sys.argv[1:])) is not None:
+        print(page)
+        exit_now(0)
     try:
         for cfg in preflight(sys.argv[1:]):
             if cfg.mode == "optimize" and cfg.resume is None:

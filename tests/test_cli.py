@@ -5,7 +5,12 @@ from __future__ import annotations
 import json
 
 import pytest
+from hydra import initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
 
+from allibot.config.compose import CONF_DIR
+from allibot.config.help import app_help, config_groups
+from allibot.config.schema import register_configs
 from tests.allibot_cli import HEADER_KEYS, allibot, assert_refused_in_one_line
 
 
@@ -15,6 +20,38 @@ def test_help_lists_the_config_groups(tmp_path):
     for group in ("backend:", "gait:", "optimizer:", "robot:", "terrain:"):
         assert group in out.stdout
     assert "mode=evaluate" in out.stdout
+
+
+def test_help_lists_the_groups_and_options_hydra_lists(tmp_path, monkeypatch):
+    """allibot renders --help itself (Hydra's listing takes 1.5 s): the same groups and options as
+    Hydra's own config loader finds, a user's folder with a new option and a nested group included."""
+    user = tmp_path / "allibot_conf"
+    (user / "terrain").mkdir(parents=True)
+    (user / "terrain" / "grass.yaml").write_text("friction: 0.6\n")
+    (user / "extras" / "deep").mkdir(parents=True)
+    (user / "extras" / "deep" / "one.yaml").write_text("a: 1\n")
+    monkeypatch.chdir(tmp_path)
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        loader = GlobalHydra.instance().config_loader()
+
+        def hydra_groups(parent: str) -> dict[str, list[str]]:
+            found = {}
+            for name in loader.list_groups(parent):
+                group = f"{parent}/{name}" if parent else name
+                if group != "hydra":
+                    if options := loader.get_group_options(group):
+                        found[group] = sorted(options)
+                    found.update(hydra_groups(group))
+            return found
+
+        expected = hydra_groups("")
+    assert config_groups() == dict(sorted(expected.items()))
+    assert expected["terrain"] == ["base_terrain", "grass", "rough", "slip", "water"]
+    assert expected["extras/deep"] == ["one"]
+    page = app_help([])
+    assert "terrain: base_terrain, grass, rough, slip, water\n" in page and "$" not in page
+    assert app_help(["hydra.help.template=mine"]) is None  # an overridden template: Hydra renders it
 
 
 def test_evaluate_writes_the_result_contract(tmp_path):
