@@ -52,6 +52,7 @@ def test_help_lists_the_groups_and_options_hydra_lists(tmp_path, monkeypatch):
     page = app_help([])
     assert "terrain: base_terrain, grass, rough, slip, water\n" in page and "$" not in page
     assert app_help(["hydra.help.template=mine"]) is None  # an overridden template: Hydra renders it
+    assert app_help(["--config-dir", str(tmp_path)]) is None  # another config folder: Hydra lists it
 
 
 def test_evaluate_writes_the_result_contract(tmp_path):

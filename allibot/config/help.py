@@ -21,6 +21,14 @@ from allibot.config.compose import CONF_DIR
 from allibot.config.schema import register_configs
 
 HELP_FLAGS = ("--help", "-h")
+CONFIG_FLAGS = (
+    "--config-path",
+    "-cp",
+    "--config-name",
+    "-cn",
+    "--config-dir",
+    "-cd",
+)  # other configs: Hydra's page
 
 
 def wants_help(argv: list[str]) -> bool:
@@ -61,8 +69,9 @@ def config_groups(parent: str = "") -> dict[str, list[str]]:
 
 def app_help(argv: list[str], conf_dir: Path = CONF_DIR) -> str | None:
     """The page Hydra's ``--help`` prints for conf/config.yaml's ``hydra.help.template``; None (Hydra
-    renders it) when the command line overrides the template or it asks for more than the groups."""
-    if any(arg.lstrip("+~").startswith("hydra.help") for arg in argv):
+    renders it) when the command line overrides the template or the config's folder or name, or
+    the template asks for more than the groups."""
+    if any(arg.lstrip("+~").startswith("hydra.help") or arg.split("=")[0] in CONFIG_FLAGS for arg in argv):
         return None
     template = string.Template(OmegaConf.load(conf_dir / "config.yaml").hydra.help.template)
     if set(template.get_identifiers()) - {"APP_CONFIG_GROUPS"}:
