@@ -18,17 +18,10 @@ from hydra_plugins.allibot_plugins.searchpath import user_config_dir
 from omegaconf import OmegaConf
 
 from allibot.config.compose import CONF_DIR
+from allibot.config.preflight import CONFIG_FLAGS  # other configs: Hydra's own page
 from allibot.config.schema import register_configs
 
 HELP_FLAGS = ("--help", "-h")
-CONFIG_FLAGS = (
-    "--config-path",
-    "-cp",
-    "--config-name",
-    "-cn",
-    "--config-dir",
-    "-cd",
-)  # other configs: Hydra's page
 
 
 def wants_help(argv: list[str]) -> bool:

@@ -14,13 +14,10 @@ from allibot.config.errors import one_line
 from allibot.config.validate import validate
 from allibot.errors import ConfigError
 
+# Hydra's flags that name another primary config or config folder (each takes a value).
+CONFIG_FLAGS = ("--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd")
 VALUE_FLAGS = (
-    "--config-path",
-    "-cp",
-    "--config-name",
-    "-cn",
-    "--config-dir",
-    "-cd",
+    *CONFIG_FLAGS,
     "--cfg",
     "-c",
     "--package",
