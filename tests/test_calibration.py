@@ -12,7 +12,7 @@ from allibot.config import compose_config
 from allibot.config.compose import apply_calibration
 from allibot.errors import ConfigError
 from allibot.experiment import Experiment
-from allibot.sim2real.calibration import Simulator, held_out_indices, msle, score
+from allibot.sim2real.calibration import Simulator, held_out_indices, keys_at_bounds, msle, score
 from allibot.sim2real.measurements import Measurement, load_measurements
 from tests.allibot_cli import ROOT, allibot, assert_refused_in_one_line
 
@@ -61,6 +61,7 @@ def test_calibration_recovers_the_stand_ins_foot_grip_and_evaluate_reproduces_th
     assert fitted["robot.leg.foot_grip"] == pytest.approx(TRUE_GRIP, abs=0.12)
     record = json.loads((run_dir / "calibration.json").read_text())
     assert record["after"]["msle"] < record["before"]["msle"]
+    assert record["at_bounds"] == {} and "warning" not in out.stdout + out.stderr
     assert [p["measured_cm_s"] for p in record["points"]] == pytest.approx(measured)
     assert (run_dir / "calibration.png").exists()
     # The calibrated model, run as mode=evaluate runs it, predicts exactly what the fit reported.
@@ -73,6 +74,35 @@ def test_calibration_recovers_the_stand_ins_foot_grip_and_evaluate_reproduces_th
     finally:
         experiment.close()
     assert again == pytest.approx(record["points"][0]["predicted_after_cm_s"], rel=1e-9)
+
+
+def test_a_stand_in_beyond_the_range_ends_at_its_bound_and_the_run_says_so(tmp_path):
+    data = tmp_path / "measured.csv"
+    stand_in_measurements(data, 0.15)  # feet that grip less than the range's lower bound allows
+    run_dir = tmp_path / "fit"
+    out = allibot(
+        "mode=calibrate",
+        f"calibrate.data={data}",
+        "calibrate.fit=[robot.leg.foot_grip]",
+        "calibrate.parameters={robot.leg.foot_grip:[0.5,1.2]}",
+        "calibrate.evaluations=8",
+        "calibrate.seed_points=4",
+        "optimizer.repeats=1",
+        f"hydra.run.dir={run_dir}",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    record = json.loads((run_dir / "calibration.json").read_text())
+    assert record["parameters"]["robot.leg.foot_grip"] <= 0.5 + 0.02 * 0.7
+    assert record["at_bounds"] == {"robot.leg.foot_grip": "lower"}
+    assert "warning: robot.leg.foot_grip at its lower bound 0.5" in out.stdout + out.stderr
+
+
+def test_keys_at_bounds_are_those_within_two_percent_of_their_range():
+    bounds = {"a": (0.0, 1.0), "b": (10.0, 20.0), "c": (-1.0, 1.0)}
+    assert keys_at_bounds({"a": 0.019, "b": 19.81, "c": 0.0}, bounds) == {"a": "lower", "b": "upper"}
+    assert keys_at_bounds({"a": 0.021, "b": 19.79, "c": -0.959}, bounds) == {}
+    assert keys_at_bounds({"c": -1.0}, bounds) == {"c": "lower"}
 
 
 def test_scores_against_hand_computed_values():

@@ -40,6 +40,10 @@ CALIBRATION_FILE = "calibration.json"
 PLOT_FILE = "calibration.png"
 SPEED_FLOOR_CM_S = 0.1  # below this a speed counts as this in the log error (a stalled gait is not −∞)
 OBJECTIVE = "msle"
+# A fitted value this close to a bound, as a fraction of its range, is at that bound: the
+# measurements asked for a value the range does not allow (or the key stands in for physics
+# the model lacks), and the fit is no longer a measurement of the key.
+AT_BOUND_FRACTION = 0.02
 
 
 @dataclass
@@ -234,6 +238,19 @@ def fit(
     return best
 
 
+def keys_at_bounds(values: Mapping[str, float], bounds: Mapping[str, tuple[float, float]]) -> dict[str, str]:
+    """The fitted keys within ``AT_BOUND_FRACTION`` of their range's ``lower`` or ``upper`` bound."""
+    at = {}
+    for key, value in values.items():
+        low, high = bounds[key]
+        margin = AT_BOUND_FRACTION * (high - low)
+        if value <= low + margin:
+            at[key] = "lower"
+        elif value >= high - margin:
+            at[key] = "upper"
+    return at
+
+
 def held_out_indices(n: int, hold_out: float, seed: int) -> list[int]:
     """Which of ``n`` points are kept out of the fit: ``hold_out`` of them (≥ 1) or that fraction (< 1)."""
     count = int(hold_out) if hold_out >= 1 else int(round(hold_out * n))
@@ -302,10 +319,12 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
         held_after = simulator.predict(best_values, out) if out else []
     finally:
         simulator.close()  # the worker processes
+    at_bounds = keys_at_bounds(best_values, bounds)
     record = {
         "parameters": best_values,
         "configured": nominal,
         "bounds": {k: list(b) for k, b in bounds.items()},
+        "at_bounds": at_bounds,
         "data": str(cal.data),
         "data_run": data_run,
         "backend": cfg.backend.name,
@@ -332,6 +351,7 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
     )
     plot = calibration_plot(record["points"], run_dir / PLOT_FILE)
     summary = {f"before_{k}": v for k, v in record["before"].items() if k != "points"}
+    summary["keys_at_bounds"] = len(at_bounds)
     summary |= {f"after_{k}": v for k, v in record["after"].items() if k != "points"}
     if out:
         summary |= {f"held_out_before_{k}": v for k, v in record["held_out"]["before"].items() if k != "points"}
@@ -347,6 +367,17 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
         )
         + f"; wrote {calibrated}"
     )
+    if at_bounds:
+        progress.log(
+            "calibrate: warning: "
+            + ", ".join(
+                f"{k} at its {side} bound {bounds[k][0 if side == 'lower' else 1]:g}"
+                for k, side in at_bounds.items()
+            )
+            + ": the fit wanted values beyond calibrate.parameters, or these keys stand in for physics the"
+            " model lacks; widen those ranges, fit fewer keys (calibrate.fit) or measure more points before"
+            " using this model as a prior (docs/transfer.md)"
+        )
     return record
 
 
