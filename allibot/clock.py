@@ -6,10 +6,14 @@ backend is read on the simulated clock, and the host tells the emulator how far 
 got: the emulator never runs more than a few frames ahead of the host (lock-step). A busy
 machine then makes an emulated run take longer, never turn out differently.
 
-The file holds two little-endian int64 microsecond counts: the simulated time (written
-by the emulator at every control tick) and the time the host has caught up to (written
-by the host whenever it waits). An int64 store is one aligned 8-byte write, so a reader
-sees the old value or the new one; each is read until two reads agree all the same.
+The file holds three little-endian int64s: the simulated time in microseconds (written
+by the emulator at every control tick), the time the host has caught up to, in
+microseconds, and the host's heartbeat, a count (both written by the host whenever it
+waits). The heartbeat tells a slow host from a gone one: a host that said it may be
+waited for up to a time still ahead (an ack's timeout, say) says nothing new about its
+progress for a while, but it beats at every wait. An int64 store is one aligned 8-byte
+write, so a reader sees the old value or the new one; each is read until two reads agree
+all the same.
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ from pathlib import Path
 
 from allibot.errors import ConfigError
 
-SIM_SLOT, HOST_SLOT = 0, 8
+SIM_SLOT, HOST_SLOT, BEAT_SLOT = 0, 8, 16
+FILE_SIZE = 24
 NOT_ATTACHED = -1  # the host slot before a host on this clock waited for anything
 POLL_S = 0.001  # wall seconds between two looks at a condition
 
@@ -69,12 +74,13 @@ class SharedClock(WallClock):
         self.frozen_after_s = frozen_after_s
         try:
             with open(path, "r+b") as f:
-                self._map = mmap.mmap(f.fileno(), 16)
+                self._map = mmap.mmap(f.fileno(), FILE_SIZE)
         except (OSError, ValueError) as exc:
             raise ConfigError(
                 f"backend.clock: cannot map '{path}' ({exc}); allowed: the clock file the emulator printed"
             ) from None
         self._caught_up = NOT_ATTACHED
+        self._beats = read_slot(self._map, BEAT_SLOT)  # go on from an earlier host's count: any change is news
 
     def now(self) -> float:
         return read_slot(self._map, SIM_SLOT) / 1e6
@@ -84,6 +90,8 @@ class SharedClock(WallClock):
         if us > self._caught_up:  # the host's threads each report: keep the furthest
             self._caught_up = us
             struct.pack_into("<q", self._map, HOST_SLOT, us)
+        self._beats += 1  # every wait, whether or not it got further: this host is alive
+        struct.pack_into("<q", self._map, BEAT_SLOT, self._beats)
 
 
 def read_slot(shared: mmap.mmap, slot: int) -> int:
@@ -98,9 +106,9 @@ class ClockFile:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        path.write_bytes(struct.pack("<qq", 0, NOT_ATTACHED))
+        path.write_bytes(struct.pack("<qqq", 0, NOT_ATTACHED, 0))
         with open(path, "r+b") as f:
-            self._map = mmap.mmap(f.fileno(), 16)
+            self._map = mmap.mmap(f.fileno(), FILE_SIZE)
 
     def publish(self, t: float) -> None:
         struct.pack_into("<q", self._map, SIM_SLOT, round(t * 1e6))
@@ -109,3 +117,7 @@ class ClockFile:
         """Where the host has caught up to, s; None while no host on this clock has waited."""
         us = read_slot(self._map, HOST_SLOT)
         return None if us == NOT_ATTACHED else us / 1e6
+
+    def host_beats(self) -> int:
+        """How many times the host has waited: a count that stands still means the host does."""
+        return read_slot(self._map, BEAT_SLOT)

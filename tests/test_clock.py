@@ -24,3 +24,17 @@ def test_a_wait_on_a_clock_that_stands_still_gives_up_instead_of_hanging(tmp_pat
     started = time.monotonic()
     assert host.wait_until(lambda: False, timeout_s=1.0) is False
     assert time.monotonic() - started >= 0.3
+
+
+def test_every_wait_beats_whether_or_not_the_host_got_further_and_a_new_host_beats_on(tmp_path):
+    emulator = ClockFile(tmp_path / "clock")
+    host = SharedClock(tmp_path / "clock")
+    assert emulator.host_beats() == 0
+    host.caught_up(5.0)
+    host.caught_up(1.0)  # no further: a slow host working through a lead it said it could take
+    assert emulator.host_time() == 5.0 and emulator.host_beats() == 2
+    emulator.publish(1.0)
+    assert host.wait_until(lambda: True, timeout_s=0.5)  # a wait says how far, and beats
+    assert emulator.host_time() == 5.0 and emulator.host_beats() == 3
+    SharedClock(tmp_path / "clock").caught_up(0.1)  # the next host on this emulator
+    assert emulator.host_beats() == 4

@@ -26,7 +26,7 @@ import serial
 from allibot.backends.base import Observation
 from allibot.clock import SharedClock
 from allibot.emulator.firmware import MirrorFirmware
-from allibot.emulator.robot import CONTROL_DT, LEAD_S, EmulatedRobot
+from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import Decoder, Message, Nack, Type
 from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start
 from tests.emulator_process import backend_overrides, emulator_process, truth
@@ -314,9 +314,14 @@ def test_the_emulator_waits_for_a_host_on_its_clock_that_falls_behind(emulator):
     held_at = clock.now()
     time.sleep(1.0)
     assert clock.now() == held_at <= host_at + LEAD_S + 2 * CONTROL_DT  # simulated time waits for it
-    clock.caught_up(held_at + 0.5)  # the host goes on: so does the robot
+    clock.caught_up(held_at + 0.5)  # the host goes on (an ack's timeout ahead, say): so does the robot
     wait_for_simulated_time(clock, held_at + 0.5 + LEAD_S)
-    time.sleep(1.0)
+    # A slow host works through that lead: it waits at every tick without getting further than it
+    # said. It is alive, so the robot waits for it, for longer than a gone host is waited for.
+    beating_until = time.monotonic() + FREE_AFTER_S + 1.0
+    while time.monotonic() < beating_until:
+        clock.caught_up(held_at + 0.1)
+        time.sleep(0.1)
     assert clock.now() <= held_at + 0.5 + LEAD_S + 2 * CONTROL_DT
 
 

@@ -5,10 +5,11 @@ the same way. Every control period the firmware and the body advance together by
 same simulated time (the firmware's joint set-points drive the body), published in the
 clock file (``allibot.clock``), never faster than the wall clock. A host on that clock
 (``backend.clock``) says how far it has got, and the emulator waits for it rather than
-run more than ``LEAD_S`` ahead (lock-step), unless a fault is on or the host has said
-nothing new for ``FREE_AFTER_S`` (it is gone). Faults cut or corrupt the link, on the
-simulated clock; the ground truth records where every run started and ended, when it
-truly reached the goal (or how close it came) and its true speed.
+run more than ``LEAD_S`` ahead (lock-step), unless a fault is on or the host has not
+waited for anything for ``FREE_AFTER_S`` (its heartbeat stood still: it is gone). Faults
+cut or corrupt the link, on the simulated clock; the ground truth records where every
+run started and ended, when it truly reached the goal (or how close it came) and its
+true speed.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from allibot.robot.geometry import RobotGeometry
 
 CONTROL_DT = 0.02
 LEAD_S = 0.05  # the most the emulator runs ahead of a host on its clock: over a camera frame
-FREE_AFTER_S = 5.0  # wall s without news from the host: it is gone, run on without it
+FREE_AFTER_S = 5.0  # wall s without a heartbeat from the host: it is gone, run on without it
 FAULTS = ("occlude", "stall", "silence", "corrupt", "drop")
 
 
@@ -75,7 +76,7 @@ class EmulatedRobot:
         self.goal, self.radius = np.array([goal_m, 0.0]), radius_m
         self.sim_time = 0.0  # s, the firmware's and the body's clock
         self.clock = ClockFile(clock_file)
-        self._host_seen, self._host_seen_at = None, 0.0  # the host's last word on the clock, and when
+        self._host_beats, self._host_beat_at = 0, 0.0  # the host's last heartbeat on the clock, and when
         self._host_wrote = False  # bytes from the host since the last tick
         self.faults = Faults(lambda: self.sim_time)
         self.lock = threading.Lock()
@@ -196,9 +197,13 @@ class EmulatedRobot:
         host = self.clock.host_time()
         if host is None or self._host_wrote or self.faults.any():  # a stalled camera: the host can only time out
             return False
-        if host != self._host_seen:
-            self._host_seen, self._host_seen_at = host, time.monotonic()
-        return self.sim_time >= host + LEAD_S and time.monotonic() - self._host_seen_at < FREE_AFTER_S
+        # A host slower than the wall clock (a busy machine) still beats at every wait, while
+        # the time it has caught up to may stand for many of its ticks (an ack's timeout
+        # reached ahead): only a heartbeat that stands still means the host is gone.
+        beats = self.clock.host_beats()
+        if beats != self._host_beats:
+            self._host_beats, self._host_beat_at = beats, time.monotonic()
+        return self.sim_time >= host + LEAD_S and time.monotonic() - self._host_beat_at < FREE_AFTER_S
 
     def control_loop(self) -> None:
         next_tick = time.monotonic()
