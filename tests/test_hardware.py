@@ -68,17 +68,11 @@ def robot_args(emu, tmp_path, *extra):
     ]
 
 
-def fault_when_running(emu, kind: str, seconds: float, after_s: float = 1.5) -> threading.Thread:
-    def trigger() -> None:
-        deadline = time.monotonic() + 60
-        while truth(emu)["state"] != "RUNNING" and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(after_s)
-        urllib.request.urlopen(f"{emu['http']}/fault?kind={kind}&seconds={seconds}", timeout=5).read()
-
-    thread = threading.Thread(target=trigger, daemon=True)
-    thread.start()
-    return thread
+def fault_in_next_run(emu, kind: str, seconds: float, after_start_s: float = 1.5) -> None:
+    """The fault from ``after_start_s`` simulated seconds into the next run: the same point of
+    the run however busy the machine is (a wall-clock trigger fell elsewhere under load)."""
+    url = f"{emu['http']}/fault?kind={kind}&seconds={seconds}&after_start={after_start_s}"
+    urllib.request.urlopen(url, timeout=30).read()
 
 
 def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(emulator, tmp_path):
@@ -140,7 +134,7 @@ def test_an_emulated_robot_optimization_starts_from_a_simulated_prior_and_links_
 def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
     emulator, tmp_path, kind, seconds, reason
 ):
-    fault_when_running(emulator, kind, seconds)
+    fault_in_next_run(emulator, kind, seconds)
     out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads((tmp_path / "run" / "result.json").read_text())
@@ -151,7 +145,7 @@ def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
 
 
 def test_corrupted_bytes_are_dropped_and_the_run_still_reaches_the_goal(emulator, tmp_path):
-    fault_when_running(emulator, "corrupt", 0.8)
+    fault_in_next_run(emulator, "corrupt", 0.8)
     out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     assert json.loads((tmp_path / "run" / "result.json").read_text())["episode_statuses"] == ["reached"]

@@ -12,7 +12,8 @@ When ready it prints ``serial: <path>``, ``camera: <url>``, ``calibration: <file
 lock-step with the emulator (``robot.py``); without it the emulator keeps the wall clock.
 Faults for tests: ``GET /fault?kind=occlude|stall|silence|corrupt|drop&seconds=S`` (red
 marker hidden, camera frozen, nothing reaches the robot, the robot's frames corrupted,
-the radio link gone both ways).
+the radio link gone both ways), at once, or with ``&after_start=A`` from A simulated
+seconds into the next run.
 Ground truth: ``GET /truth`` (the runs' true speeds, computed like the host's, and how
 close each came to the goal; docs/hardware.md).
 """

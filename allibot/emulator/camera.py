@@ -121,7 +121,10 @@ class CameraServer:
                 reply, code = {}, 200
                 if url.path == "/fault":
                     q = parse_qs(url.query)
-                    server.robot.faults.set(q["kind"][0], float(q.get("seconds", ["2"])[0]))
+                    after = q.get("after_start")
+                    server.robot.faults.set(
+                        q["kind"][0], float(q.get("seconds", ["2"])[0]), float(after[0]) if after else None
+                    )
                     reply = {"ok": True}
                 elif url.path == "/truth":
                     with server.robot.lock:

@@ -40,17 +40,31 @@ FAULTS = ("occlude", "stall", "silence", "corrupt", "drop")
 
 
 class Faults:
-    """Test faults by kind (``FAULTS``), each until a time on the simulated clock ``now``."""
+    """Test faults by kind (``FAULTS``), each from and until a time on the simulated clock
+    ``now``: at once, or ``after_start_s`` into the next run (a test's fault then falls at
+    the same point of the run however busy the machine is)."""
 
     def __init__(self, now: Callable[[], float]) -> None:
         self.now = now
+        self.since: dict[str, float] = {}
         self.until: dict[str, float] = {}
+        self._armed: dict[str, tuple[float, float]] = {}  # kind -> (after_start_s, seconds)
 
-    def set(self, kind: str, seconds: float) -> None:
-        self.until[kind] = self.now() + seconds
+    def set(self, kind: str, seconds: float, after_start_s: float | None = None) -> None:
+        if after_start_s is None:
+            self.since[kind], self.until[kind] = self.now(), self.now() + seconds
+        else:
+            self._armed[kind] = (after_start_s, seconds)
+
+    def run_started(self) -> None:
+        """START: the armed faults are set to their times in this run."""
+        armed, self._armed = self._armed, {}  # swapped, not cleared: the HTTP thread may arm another
+        for kind, (after, seconds) in armed.items():
+            self.since[kind] = self.now() + after
+            self.until[kind] = self.since[kind] + seconds
 
     def active(self, kind: str) -> bool:
-        return self.now() < self.until.get(kind, 0.0)
+        return self.since.get(kind, 0.0) <= self.now() < self.until.get(kind, 0.0)
 
     def any(self) -> bool:
         return any(self.active(kind) for kind in FAULTS)
@@ -134,6 +148,7 @@ class EmulatedRobot:
         if m.type is Type.SET_GAIT:
             self._steering = {name: gait_params(m)[1][name] for name in STEERING_FIELDS}
         elif m.type is Type.START:
+            self.faults.run_started()
             self._run = {
                 "start_xy": self.centroid().tolist(),
                 "start_t": self.backend_time(),
