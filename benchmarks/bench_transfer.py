@@ -139,7 +139,10 @@ def make_priors(task: Task, robot: list[str], args: argparse.Namespace) -> Prior
 
 def describe_fit(fitted: dict) -> str:
     values = ", ".join(f"{k}={v:.3g}" for k, v in fitted["parameters"].items())
-    return f"{values} (msle {fitted['before']['msle']:.3g} -> {fitted['after']['msle']:.3g})"
+    at = ", ".join(f"{k.rsplit('.', 1)[-1]} {side}" for k, side in fitted["at_bounds"].items())
+    return f"{values} (msle {fitted['before']['msle']:.3g} -> {fitted['after']['msle']:.3g}" + (
+        f"; at a bound: {at})" if at else ")"
+    )
 
 
 def robot_run(
