@@ -2,7 +2,8 @@
 
     python benchmarks/bench_transfer.py [--robot 'robot=allibot_lab'] [--tasks thesis3d,gait5d]
         [--arms cold,nominal,calibrated,misleading] [--seeds 10] [--evaluations 15]
-        [--calibration-trials 3] [--misleading 'terrain=slip'] [--reference-points 128] [--jobs 1]
+        [--prior-evaluations K_E] [--calibration-trials 3] [--misleading 'terrain=slip']
+        [--reference-points 128] [--jobs 1]
 
 The "robot" is a stand-in the model does not share its physics with: ``--robot`` overrides
 on the nominal config (default ``robot=allibot_lab``, conf/robot/allibot_lab.yaml, on MuJoCo;
@@ -20,7 +21,9 @@ optimization of ``--evaluations`` (K_E) per arm, through ``run_optimize`` as the
 - ``misleading``: ``optimizer.prior`` = an optimization of the model on another terrain
   (``--misleading``, default the slippery floor).
 
-The priors and the calibration are made once per task (seed 0) and shared by every seed.
+Each prior is one optimization of ``--prior-evaluations`` (default K_E) on its model: a
+simulation is cheap, and a longer one describes its landscape better. The priors and the
+calibration are made once per task (seed 0) and shared by every seed.
 Each (seed, arm)'s figures are kept in benchmarks/out/transfer_<task>@<robot>.json as soon
 as its run ends, and the table is over every seed there: ``--first-seed 5 --seeds 5`` adds
 seeds 5-9 to an earlier run's 0-4, and an invocation that was stopped goes on where it
@@ -108,7 +111,7 @@ def optimize(overrides: list[str], name: str, calibration: str | None = None) ->
 
 
 def make_priors(task: Task, robot: list[str], args: argparse.Namespace) -> Priors:
-    base = [*task.overrides, f"seed={PRIOR_SEED}", f"optimizer.max_evaluations={args.evaluations}"]
+    base = [*task.overrides, f"seed={PRIOR_SEED}", f"optimizer.max_evaluations={args.prior_evaluations}"]
     priors = Priors()
     start = time.perf_counter()
     if "nominal" in args.arms:
@@ -178,8 +181,10 @@ def best_observed_values(result: OptimizationResult, truth: SimulatorObjective, 
     return values
 
 
-def results_file(robot_task: Task) -> Path:
-    return OUT_DIR / f"transfer_{robot_task.name}.json"
+def results_file(robot_task: Task, args: argparse.Namespace) -> Path:
+    """Per task and stand-in; priors of another length than K_E in a file of their own."""
+    longer = f"+prior{args.prior_evaluations}" if args.prior_evaluations != args.evaluations else ""
+    return OUT_DIR / f"transfer_{robot_task.name}{longer}.json"
 
 
 def load_runs(path: Path) -> dict[str, dict[str, dict]]:
@@ -197,9 +202,9 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     print(
         f"\n{task.name} on the stand-in ({' '.join(robot)}), K_E {args.evaluations}, "
-        f"seeds {seeds.start}-{seeds.stop - 1}"
+        f"priors of {args.prior_evaluations} evaluations, seeds {seeds.start}-{seeds.stop - 1}"
     )
-    path = results_file(robot_task)
+    path = results_file(robot_task, args)
     saved = load_runs(path)
     # A (seed, arm) already in the file is kept: a stopped invocation goes on where it stopped.
     todo = [(seed, arm) for seed in seeds for arm in args.arms if str(seed) not in saved.get(arm, {})]
@@ -310,6 +315,9 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--first-seed", type=int, default=0, help="to add seeds to an earlier invocation's")
     parser.add_argument("--evaluations", type=int, default=15)
+    parser.add_argument(
+        "--prior-evaluations", type=int, default=None, help="each prior's optimization (default: --evaluations)"
+    )
     parser.add_argument("--calibration-trials", type=int, default=3)
     parser.add_argument("--misleading", default="terrain=slip", help="the misleading prior's overrides")
     parser.add_argument("--reference-points", type=int, default=128)
@@ -318,6 +326,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     args.arms = args.arms.split(",")
+    args.prior_evaluations = args.prior_evaluations or args.evaluations
     args.misleading = shlex.split(args.misleading)
     for arm in args.arms:
         if arm not in ARMS:
