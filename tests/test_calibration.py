@@ -40,22 +40,28 @@ def stand_in_measurements(path, grip: float) -> list[float]:
     return speeds
 
 
-def test_calibration_recovers_the_stand_ins_foot_grip_and_evaluate_reproduces_the_fit(tmp_path):
-    data = tmp_path / "measured.csv"
-    measured = stand_in_measurements(data, TRUE_GRIP)
+def calibrate_foot_grip(tmp_path, data, bounds: str, evaluations: int) -> tuple:
+    """``mode=calibrate`` of the feet's grip alone, in ``bounds``, on ``data``: its run dir and output."""
     run_dir = tmp_path / "fit"
     out = allibot(
         "mode=calibrate",
         f"calibrate.data={data}",
         "calibrate.fit=[robot.leg.foot_grip]",
-        "calibrate.parameters={robot.leg.foot_grip:[0.3,1.2]}",
-        "calibrate.evaluations=10",
+        f"calibrate.parameters={{robot.leg.foot_grip:{bounds}}}",
+        f"calibrate.evaluations={evaluations}",
         "calibrate.seed_points=4",
         "optimizer.repeats=1",
         f"hydra.run.dir={run_dir}",
         cwd=tmp_path,
     )
     assert out.returncode == 0, out.stderr
+    return run_dir, out
+
+
+def test_calibration_recovers_the_stand_ins_foot_grip_and_evaluate_reproduces_the_fit(tmp_path):
+    data = tmp_path / "measured.csv"
+    measured = stand_in_measurements(data, TRUE_GRIP)
+    run_dir, out = calibrate_foot_grip(tmp_path, data, "[0.3,1.2]", evaluations=10)
     fitted = yaml.safe_load((run_dir / "calibrated.yaml").read_text())
     assert set(fitted) == {"robot.leg.foot_grip"}
     assert fitted["robot.leg.foot_grip"] == pytest.approx(TRUE_GRIP, abs=0.12)
@@ -79,19 +85,7 @@ def test_calibration_recovers_the_stand_ins_foot_grip_and_evaluate_reproduces_th
 def test_a_stand_in_beyond_the_range_ends_at_its_bound_and_the_run_says_so(tmp_path):
     data = tmp_path / "measured.csv"
     stand_in_measurements(data, 0.15)  # feet that grip less than the range's lower bound allows
-    run_dir = tmp_path / "fit"
-    out = allibot(
-        "mode=calibrate",
-        f"calibrate.data={data}",
-        "calibrate.fit=[robot.leg.foot_grip]",
-        "calibrate.parameters={robot.leg.foot_grip:[0.5,1.2]}",
-        "calibrate.evaluations=8",
-        "calibrate.seed_points=4",
-        "optimizer.repeats=1",
-        f"hydra.run.dir={run_dir}",
-        cwd=tmp_path,
-    )
-    assert out.returncode == 0, out.stderr
+    run_dir, out = calibrate_foot_grip(tmp_path, data, "[0.5,1.2]", evaluations=8)
     record = json.loads((run_dir / "calibration.json").read_text())
     assert record["parameters"]["robot.leg.foot_grip"] <= 0.5 + 0.02 * 0.7
     assert record["at_bounds"] == {"robot.leg.foot_grip": "lower"}
