@@ -228,7 +228,19 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
     runs = {
         arm: [ArmRun(**r) for _, r in sorted(saved[arm].items(), key=lambda kv: int(kv[0]))] for arm in args.arms
     }
-    print_table(task.name, runs, sweep_best, calibration_spent(args), args.evaluations, path)
+    elsewhere = max((v for other in sibling_files(path) for v in true_values(load_runs(other))), default=0.0)
+    print_table(task.name, runs, sweep_best, calibration_spent(args), args.evaluations, path, elsewhere)
+
+
+def sibling_files(path: Path) -> list[Path]:
+    """The other results files of the same task and stand-in (priors of other lengths): the
+    stand-in's optimum is the best true value any of them measured."""
+    base = path.name.split("+prior")[0].removesuffix(".json")
+    return [p for p in [path.with_name(f"{base}.json"), *path.parent.glob(f"{base}+prior*.json")] if p != path]
+
+
+def true_values(saved: dict[str, dict[str, dict]]) -> list[float]:
+    return [v for arm in saved.values() for run in arm.values() for v in run["values"]]
 
 
 def calibration_spent(args: argparse.Namespace) -> dict[str, int]:
@@ -272,13 +284,22 @@ def job_worker() -> None:
 
 
 def print_table(
-    name: str, runs: dict[str, list[ArmRun]], sweep_best: float, spent: dict[str, int], budget: int, path: Path
+    name: str,
+    runs: dict[str, list[ArmRun]],
+    sweep_best: float,
+    spent: dict[str, int],
+    budget: int,
+    path: Path,
+    elsewhere: float = 0.0,
 ) -> None:
-    """The table over every seed in ``path`` (this invocation's and earlier ones')."""
-    optimum = max([sweep_best, *(v for arm_runs in runs.values() for r in arm_runs for v in r.values)])
+    """The table over every seed in ``path`` (this invocation's and earlier ones'); the optimum is
+    the best of the sweep, these runs and ``elsewhere`` (the same stand-in's other files)."""
+    optimum = max([sweep_best, elsewhere, *(v for arm_runs in runs.values() for r in arm_runs for v in r.values)])
     counts = {arm: len(arm_runs) for arm, arm_runs in runs.items()}
     print(
-        f"\n{name}: stand-in optimum {optimum:.3f} cm/s (sweep best {sweep_best:.3f}); "
+        f"\n{name}: stand-in optimum {optimum:.3f} cm/s (sweep best {sweep_best:.3f}"
+        + (f"; best in its other files {elsewhere:.3f}" if elsewhere else "")
+        + f"); "
         f"seeds per arm {counts} ({path.name})"
     )
     header = "| arm | evaluations to 95 % (median, q25-q75) | " + " | ".join(
