@@ -2,7 +2,7 @@
 
     python benchmarks/bench_transfer.py [--robot 'robot=allibot_lab'] [--tasks thesis3d,gait5d]
         [--arms cold,nominal,calibrated,misleading] [--seeds 10] [--evaluations 15]
-        [--prior-evaluations K_E] [--calibration-trials 3] [--misleading 'terrain=slip']
+        [--prior-evaluations 40] [--calibration-trials 3] [--misleading 'terrain=slip']
         [--reference-points 128] [--jobs 1]
 
 The "robot" is a stand-in the model does not share its physics with: ``--robot`` overrides
@@ -21,9 +21,11 @@ optimization of ``--evaluations`` (K_E) per arm, through ``run_optimize`` as the
 - ``misleading``: ``optimizer.prior`` = an optimization of the model on another terrain
   (``--misleading``, default the slippery floor).
 
-Each prior is one optimization of ``--prior-evaluations`` (default K_E) on its model: a
-simulation is cheap, and a longer one describes its landscape better. The priors and the
-calibration are made once per task (seed 0) and shared by every seed.
+Each prior is one optimization of ``--prior-evaluations`` (default 40, as the README's
+recipe) on its model: a simulation is cheap, and a prior describes only the part of the
+space its runs explored (with 15 on the 5-D task the robot's search was held near the
+prior's lesser optimum: docs/transfer.md). The priors and the calibration are made once per
+task (seed 0) and shared by every seed.
 Each (seed, arm)'s figures are kept in benchmarks/out/transfer_<task>@<robot>.json as soon
 as its run ends, and the table is over every seed there: ``--first-seed 5 --seeds 5`` adds
 seeds 5-9 to an earlier run's 0-4, and an invocation that was stopped goes on where it
@@ -39,9 +41,10 @@ point's true value is the mean of 3 fresh runs (``bench_peers.SimulatorObjective
 optimum is the best of a dense Sobol sweep on the stand-in (``--reference-points`` × 3
 runs, made after the runs and cached in benchmarks/.cache/) and every true value measured here.
 
-How long on the 2-core machine (MuJoCo stand-in): a robot optimization takes about 25 s,
-so 2 tasks × 4 arms × 10 seeds about 35 min; the priors, the calibration (about 2 min a
-task) and the sweeps (128 × 3 runs, about 2 min a task, once) add about 10 min.
+How long on the 2-core machine (MuJoCo stand-in): a robot optimization takes 25-50 s,
+so 2 tasks × 4 arms × 10 seeds about 45 min; the priors of 40 evaluations and the
+calibration (about 6 min a task alone, 25 min beside other benchmarks) and the sweeps
+(128 × 3 runs, about 3 min a task, once) add about 20 min.
 """
 
 from __future__ import annotations
@@ -336,9 +339,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--first-seed", type=int, default=0, help="to add seeds to an earlier invocation's")
     parser.add_argument("--evaluations", type=int, default=15)
-    parser.add_argument(
-        "--prior-evaluations", type=int, default=None, help="each prior's optimization (default: --evaluations)"
-    )
+    parser.add_argument("--prior-evaluations", type=int, default=40, help="each prior's optimization")
     parser.add_argument("--calibration-trials", type=int, default=3)
     parser.add_argument("--misleading", default="terrain=slip", help="the misleading prior's overrides")
     parser.add_argument("--reference-points", type=int, default=128)
@@ -347,7 +348,6 @@ def main() -> None:
     )
     args = parser.parse_args()
     args.arms = args.arms.split(",")
-    args.prior_evaluations = args.prior_evaluations or args.evaluations
     args.misleading = shlex.split(args.misleading)
     for arm in args.arms:
         if arm not in ARMS:
