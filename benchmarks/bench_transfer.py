@@ -26,8 +26,9 @@ recipe) on its model: a simulation is cheap, and a prior describes only the part
 space its runs explored (with 15 on the 5-D task the robot's search was held near the
 prior's lesser optimum: docs/transfer.md). The priors and the calibration are made once per
 task (seed 0) and shared by every seed.
-Each (seed, arm)'s figures are kept in benchmarks/out/transfer_<task>@<robot>.json as soon
-as its run ends, and the table is over every seed there: ``--first-seed 5 --seeds 5`` adds
+Each (seed, arm)'s figures are kept in benchmarks/out/transfer_<task>@<robot>.json (with
+``+prior<N>`` before ``.json`` when the priors are not K_E evaluations long) as soon as its
+run ends, and the table is over every seed there: ``--first-seed 5 --seeds 5`` adds
 seeds 5-9 to an earlier run's 0-4, and an invocation that was stopped goes on where it
 stopped, the runs already in the file kept (delete the file to start over). ``--jobs 2``
 runs two (seed, arm) optimizations at once, each in a process of its own: the figures are
@@ -184,10 +185,14 @@ def best_observed_values(result: OptimizationResult, truth: SimulatorObjective, 
     return values
 
 
+def results_stem(robot_task: Task) -> str:
+    return f"transfer_{robot_task.name}"
+
+
 def results_file(robot_task: Task, args: argparse.Namespace) -> Path:
     """Per task and stand-in; priors of another length than K_E in a file of their own."""
     longer = f"+prior{args.prior_evaluations}" if args.prior_evaluations != args.evaluations else ""
-    return OUT_DIR / f"transfer_{robot_task.name}{longer}.json"
+    return OUT_DIR / f"{results_stem(robot_task)}{longer}.json"
 
 
 def load_runs(path: Path) -> dict[str, dict[str, dict]]:
@@ -231,15 +236,18 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
     runs = {
         arm: [ArmRun(**r) for _, r in sorted(saved[arm].items(), key=lambda kv: int(kv[0]))] for arm in args.arms
     }
-    elsewhere = max((v for other in sibling_files(path) for v in true_values(load_runs(other))), default=0.0)
+    others = sibling_files(robot_task, path)
+    elsewhere = max((v for other in others for v in true_values(load_runs(other))), default=0.0)
     print_table(task.name, runs, sweep_best, calibration_spent(args), args.evaluations, path, elsewhere)
 
 
-def sibling_files(path: Path) -> list[Path]:
-    """The other results files of the same task and stand-in (priors of other lengths): the
-    stand-in's optimum is the best true value any of them measured."""
-    base = path.name.split("+prior")[0].removesuffix(".json")
-    return [p for p in [path.with_name(f"{base}.json"), *path.parent.glob(f"{base}+prior*.json")] if p != path]
+def sibling_files(robot_task: Task, path: Path) -> list[Path]:
+    """The results files of the same task and stand-in other than ``path`` (priors of other
+    lengths): the stand-in's optimum is the best true value any of them measured."""
+    stem = results_stem(robot_task)
+    return [
+        p for p in [OUT_DIR / f"{stem}.json", *OUT_DIR.glob(f"{stem}+prior*.json")] if p != path and p.exists()
+    ]
 
 
 def true_values(saved: dict[str, dict[str, dict]]) -> list[float]:
