@@ -46,25 +46,28 @@ class Faults:
 
     def __init__(self, now: Callable[[], float]) -> None:
         self.now = now
-        self.since: dict[str, float] = {}
-        self.until: dict[str, float] = {}
+        # kind -> (from, until) on the simulated clock: one tuple, so a reader on another
+        # thread never sees one end of a window with the other end of the last one
+        self.windows: dict[str, tuple[float, float]] = {}
         self._armed: dict[str, tuple[float, float]] = {}  # kind -> (after_start_s, seconds)
 
     def set(self, kind: str, seconds: float, after_start_s: float | None = None) -> None:
         if after_start_s is None:
-            self.since[kind], self.until[kind] = self.now(), self.now() + seconds
+            now = self.now()
+            self.windows[kind] = (now, now + seconds)
         else:
             self._armed[kind] = (after_start_s, seconds)
 
     def run_started(self) -> None:
         """START: the armed faults are set to their times in this run."""
         armed, self._armed = self._armed, {}  # swapped, not cleared: the HTTP thread may arm another
+        start = self.now()
         for kind, (after, seconds) in armed.items():
-            self.since[kind] = self.now() + after
-            self.until[kind] = self.since[kind] + seconds
+            self.windows[kind] = (start + after, start + after + seconds)
 
     def active(self, kind: str) -> bool:
-        return self.since.get(kind, 0.0) <= self.now() < self.until.get(kind, 0.0)
+        start, end = self.windows.get(kind, (0.0, 0.0))
+        return start <= self.now() < end
 
     def any(self) -> bool:
         return any(self.active(kind) for kind in FAULTS)
