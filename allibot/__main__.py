@@ -1,3 +1,3 @@
-from allibot.app import main
+from allibot.cli.app import main
 
 main()

@@ -46,7 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_peers import OUT_DIR, SimulatorObjective, quiet  # noqa: E402
 from bench_transfer import optimize  # noqa: E402
 
-from allibot.results import RESULT_FILE, OptimizationResult, load_result  # noqa: E402
+from allibot.record.results import RESULT_FILE, OptimizationResult, load_result  # noqa: E402
 
 SLOPES = [float(s) for s in range(-5, 6)]
 TASKS = {

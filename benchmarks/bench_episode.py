@@ -26,8 +26,8 @@ import mujoco
 import pybullet
 
 from allibot.config import compose_config
-from allibot.episode import run_episode, steering_for
-from allibot.experiment import Experiment
+from allibot.env.episode import run_episode, steering_for
+from allibot.env.experiment import Experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 

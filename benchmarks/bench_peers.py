@@ -69,11 +69,11 @@ from matplotlib.ticker import MaxNLocator
 from scipy.stats import qmc
 
 from allibot.config import compose_config
-from allibot.experiment import Experiment
+from allibot.core.progress import Progress
+from allibot.env.experiment import Experiment
 from allibot.optim.ax_private import refit_current_node
 from allibot.optim.run import run_optimize
 from allibot.optim.strategy import ACQUISITIONS, build_strategy
-from allibot.progress import Progress
 
 if TYPE_CHECKING:
     from ax.generation_strategy.generation_strategy import GenerationStrategy

@@ -21,10 +21,10 @@ import numpy as np
 from scipy.stats import qmc
 
 from allibot.config import compose_config
-from allibot.experiment import Experiment
+from allibot.core.progress import Progress
+from allibot.env.experiment import Experiment
 from allibot.optim.run import run_optimize
-from allibot.progress import Progress
-from allibot.results import OptimizationResult
+from allibot.record.results import OptimizationResult
 
 STRATEGIES = {
     "ei_plus": ["optimizer=ei_plus"],

@@ -81,7 +81,7 @@ from bench_peers import (  # noqa: E402
 from allibot.config import compose_config  # noqa: E402
 from allibot.config.compose import apply_calibration  # noqa: E402
 from allibot.optim.run import run_optimize  # noqa: E402
-from allibot.results import RESULT_FILE, OptimizationResult, TrialStatus, load_result  # noqa: E402
+from allibot.record.results import RESULT_FILE, OptimizationResult, TrialStatus, load_result  # noqa: E402
 from allibot.sim2real.calibration import run_calibrate  # noqa: E402
 
 ARMS = ("cold", "nominal", "calibrated", "misleading")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 from allibot.config import compose_config
-from allibot.experiment import Experiment
+from allibot.env.experiment import Experiment
 
 CASES = [
     ("rough, -5°", ["slope=-5"]),

@@ -24,7 +24,7 @@ TINY = [
 # Speed and cost of transport, the Pareto front (docs/optimizer.md, "Multi-objective").
 MULTI_OBJECTIVE = ["optimizer.objectives=[speed,cost_of_transport]"]
 # Targets of ``crash``: where a run is killed or interrupted.
-EVALUATE = "allibot.experiment:Experiment.evaluate_point"  # 1st call: the baseline, then one per trial
+EVALUATE = "allibot.env.experiment:Experiment.evaluate_point"  # 1st call: the baseline, then one per trial
 CLOSE_CHILD = "allibot.tracking.mlflow_tracker:MlflowTracker.finish_child"
 HEADER_KEYS = ("mode", "backend", "terrain", "slope_deg", "gait", "seed")  # docs/results.md: every result.json
 

@@ -46,7 +46,7 @@ if __name__ == "__main__":
     target, call, action, sep, *allibot_args = sys.argv[1:]
     assert sep == "--" and action in ("kill", "sigint", "raise"), sys.argv
     arm(target, int(call), action)
-    from allibot.app import main
+    from allibot.cli.app import main
 
     sys.argv = ["allibot", *allibot_args]
     main()

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-from allibot.episode import EpisodeResult, run_episode, steering_for
-from allibot.experiment import Experiment
+from allibot.env.episode import EpisodeResult, run_episode, steering_for
+from allibot.env.experiment import Experiment
 from tests.faults import FAULTS, with_fault
 
 G = 9.81  # m/s², standard gravity (the cost of transport's weight)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from allibot.results import (
+from allibot.record.results import (
     Baseline,
     Best,
     Confirmation,

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import qmc
 
-from allibot.results import (
+from allibot.record.results import (
     Baseline,
     EvaluateResult,
     Header,

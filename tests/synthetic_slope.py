@@ -7,7 +7,7 @@ a recommendation can be checked against the true best gait per slope.
 
 from __future__ import annotations
 
-from allibot.results import PointSummary
+from allibot.record.results import PointSummary
 
 SPACE = {"A_K": (15.0, 30.0), "A_B": (15.0, 30.0), "T": (3.0, 6.0)}
 

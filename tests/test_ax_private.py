@@ -72,7 +72,7 @@ def test_the_models_best_has_seen_the_last_trial(compose):
     refitted first (``refit_current_node``). The one fitted when the last trial was
     generated had not seen its result, and picked the best trial before it."""
     from allibot.optim.ax_loop import AxLoop
-    from allibot.results import PointSummary
+    from allibot.record.results import PointSummary
 
     loop = AxLoop(compose("optimizer.max_evaluations=12"))
     center = {"A_K": 22.5, "A_B": 22.5, "T": 4.5}
@@ -102,7 +102,7 @@ def test_a_replayed_record_recommends_what_the_run_recommended(compose):
     from types import SimpleNamespace
 
     from allibot.optim.ax_loop import AxLoop
-    from allibot.results import PointSummary, Trial, TrialStatus
+    from allibot.record.results import PointSummary, Trial, TrialStatus
 
     cfg = compose("optimizer.max_evaluations=7")
     loop = AxLoop(cfg)

@@ -235,7 +235,7 @@ def test_mass_scale_scales_every_mass_of_the_robot():
 @pytest.mark.parametrize("engine", SIM_BACKENDS)
 def test_feet_with_less_grip_trot_slower(engine):
     from allibot.config import compose_config
-    from allibot.experiment import Experiment
+    from allibot.env.experiment import Experiment
 
     speeds = {}
     for grip in (1.0, 0.5):
@@ -251,7 +251,7 @@ def test_a_point_on_two_workers_gives_the_runs_of_one_worker_in_order(engine):
     """``optimizer.workers``: the repeats on engines of their own, retries included, the same
     speeds and paths bit for bit and in the same order as one engine running them in turn."""
     from allibot.config import compose_config
-    from allibot.experiment import Experiment
+    from allibot.env.experiment import Experiment
 
     runs = {}
     for workers in (1, 2):

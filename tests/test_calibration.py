@@ -10,8 +10,8 @@ import yaml
 
 from allibot.config import compose_config
 from allibot.config.compose import apply_calibration
-from allibot.errors import ConfigError
-from allibot.experiment import Experiment
+from allibot.core.errors import ConfigError
+from allibot.env.experiment import Experiment
 from allibot.sim2real.calibration import Simulator, held_out_indices, keys_at_bounds, msle, score
 from allibot.sim2real.measurements import Measurement, load_measurements
 from tests.allibot_cli import ROOT, allibot, assert_refused_in_one_line

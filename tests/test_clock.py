@@ -1,10 +1,10 @@
-"""allibot.clock: the emulator's clock file read by the host, the host's progress read by the emulator."""
+"""allibot.core.clock: the emulator's clock file read by the host, the host's progress read by the emulator."""
 
 from __future__ import annotations
 
 import time
 
-from allibot.clock import ClockFile, SharedClock
+from allibot.core.clock import ClockFile, SharedClock
 
 
 def test_the_host_reads_the_simulated_time_and_the_emulator_reads_how_far_the_host_got(tmp_path):

@@ -10,18 +10,18 @@ import io
 import pytest
 import torch
 
+from allibot.cli.evaluate import run_evaluate
 from allibot.config import compose_config
 from allibot.config.schema import context_schedule
 from allibot.config.validate import validate
-from allibot.errors import ConfigError
-from allibot.evaluate import run_evaluate
-from allibot.experiment import Experiment
+from allibot.core.errors import ConfigError
+from allibot.core.progress import Progress
+from allibot.env.experiment import Experiment
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.context import slope_for
 from allibot.optim.ei_plus import at_fixed_features
 from allibot.optim.run import run_optimize
-from allibot.progress import Progress
-from allibot.results import (
+from allibot.record.results import (
     Baseline,
     ContextRecommendation,
     ContextResult,

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from allibot.evaluate import run_evaluate
+from allibot.cli.evaluate import run_evaluate
 from allibot.physics.energy import ServoElectricalModel, ServoEnergyMeter
-from allibot.results import load_result, save_result
+from allibot.record.results import load_result, save_result
 from tests.allibot_cli import allibot, mlflow_runs
 from tests.backend_factory import SIM_BACKENDS
 from tests.energy_runs import G, idle_energy_j, robot_mass_kg, run_with_fault, short_run
@@ -137,7 +137,7 @@ def test_an_optimization_records_energy_per_point_on_mlflow_and_in_the_report(tm
         assert len(point["costs_of_transport"]) == 2 and None not in point["costs_of_transport"]
         for key in ("mean_mechanical_work_j", "mean_electrical_energy_j", "mean_cost_of_transport"):
             assert child.data.metrics[key] == pytest.approx(point[key])
-    from allibot.report import main as report
+    from allibot.report.study import main as report
 
     report([str(run_dir), "--out", str(tmp_path / "report"), "--no-mlflow"])
     table = (tmp_path / "report" / "report.md").read_text().splitlines()

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from allibot.episode import Task, run_episode, steering_for, task_from
-from allibot.experiment import Experiment
+from allibot.env.episode import Task, run_episode, steering_for, task_from
+from allibot.env.experiment import Experiment
 from tests.backend_factory import SIM_BACKENDS
 from tests.faults import FAULTS, with_fault
 

@@ -1,9 +1,10 @@
 """No module imports from a layer above it: the folder layout is the architecture.
 
-Errors, the record, the log routing and the core count are the bottom, the clock on them;
-the robot description, physics, gaits, the serial link and vision sit on them; the backends
-on those; then the config and the episode; the experiment and tracking; the prior runs; the
-optimizer; the tools; the app.
+Each layer is a folder of ``allibot/``: the core (errors, logs, cores, the clock, terminal
+lines) and the record are the bottom; the robot description, physics, gaits, the serial
+link and vision sit on them; control and the backends on those; then the config; the
+environment (episode, experiment) and tracking; the optimizer with its priors; the tools;
+the command line.
 """
 
 from __future__ import annotations
@@ -14,17 +15,16 @@ from pathlib import Path
 import allibot
 
 LAYERS = [
-    {"errors", "results", "logs", "progress", "cores"},
-    {"clock"},  # the emulated robot's clock file: its errors are ConfigErrors
+    {"core"},  # errors and exit codes, log routing, core counts, the clock, terminal lines
+    {"record"},  # what result.json holds
     {"robot", "physics", "gait", "hardware", "vision"},
     {"control"},
     {"backends"},
-    {"config", "episode"},
-    {"experiment", "tracking"},
-    {"priors"},  # earlier runs' records as a prior: read before Ax is imported (the command line's check)
+    {"config"},
+    {"env", "tracking"},  # the episode and a point's runs; MLflow, the live page, plots
     {"optim"},
-    {"evaluate", "report", "calibrate", "emulator", "sync", "sim2real"},
-    {"app"},
+    {"report", "sync", "floormap", "emulator", "sim2real"},
+    {"cli", "calibrate"},  # calibrate: the deprecated name of floormap
     {"__main__"},
 ]
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
@@ -46,9 +46,11 @@ def imports(path: Path) -> set[str]:
     return found
 
 
-def test_every_part_of_the_package_has_a_layer():
-    parts = {p.relative_to(PACKAGE).parts[0].removesuffix(".py") for p in PACKAGE.rglob("*.py")}
-    assert parts - {"__init__"} == set(RANK)
+def test_every_part_of_the_package_is_a_folder_with_a_layer():
+    folders = {p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"}
+    loose = {p.name for p in PACKAGE.glob("*.py")} - {"__init__.py", "__main__.py"}
+    assert not loose, f"modules outside a layer's folder: {sorted(loose)}"
+    assert folders | {"__main__"} == set(RANK)
 
 
 def test_no_module_imports_from_a_layer_above_it():

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from allibot.results import load_result, save_result
+from allibot.record.results import load_result, save_result
 from tests.allibot_cli import MULTI_OBJECTIVE, allibot, assert_refused_in_one_line, mlflow_runs, read_record
 
 K_E, MIN_SPEED, MAX_COST = 6, 3.0, 15.0  # the baseline trot: 4.7 cm/s at a cost of transport of 9.9

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from allibot.errors import ConfigError
-from allibot.priors import load_prior
+from allibot.core.errors import ConfigError
+from allibot.optim.priors import load_prior
 from tests.allibot_cli import EVALUATE, TINY, allibot, assert_refused_in_one_line, crash, mlflow_runs, read_record
 from tests.synthetic_prior import (
     BASELINE,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from allibot.progress import format_done, format_duration
+from allibot.core.progress import format_done, format_duration
 
 
 def test_the_rest_is_estimated_from_the_mean_pace_so_far():

@@ -7,8 +7,8 @@ import statistics
 
 import pytest
 
-from allibot.report import main as report
-from allibot.results import load_result
+from allibot.record.results import load_result
+from allibot.report.study import main as report
 from tests.report_records import contextual_run, slope_study_run, two_objective_run, write
 
 SLOPES = [-2.0, -1.0, 0.0, 1.0, 2.0]

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from allibot.results import (
+from allibot.record.results import (
     Baseline,
     EvaluateResult,
     OptimizationResult,

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import pytest
 
-from allibot.experiment import Experiment, episode_seed
+from allibot.env.experiment import Experiment, episode_seed
 from allibot.optim.run import run_optimize
-from allibot.results import TrialStatus
+from allibot.record.results import TrialStatus
 from tests.faults import blow_up_first_runs
 
 SHORT = ("task.goal_distance_m=0.3", "task.timeout_s=30")

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 from allibot.config.schema import seed_points_for
-from allibot.report import load_from_mlflow
-from allibot.report import main as report_main
+from allibot.report.study import load_from_mlflow
+from allibot.report.study import main as report_main
 from tests.allibot_cli import allibot, mlflow_runs
 
 SMALL = ["optimizer.max_evaluations=2", "optimizer.seed_points=2", "optimizer.repeats=1", "task.timeout_s=60"]

@@ -16,7 +16,7 @@ import psycopg
 import pytest
 from mlflow.tracking import MlflowClient
 
-from allibot.sync import main as sync_main
+from allibot.sync.catch_up import main as sync_main
 from tests.allibot_cli import TINY, allibot, read_record, start, wait_for_record
 from tests.mirrored import assert_mlflow_holds_the_record, points
 from tests.servers import MlflowServer, Postgres, emulated_robot

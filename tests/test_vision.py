@@ -83,7 +83,7 @@ def test_calibration_from_reference_points_round_trips_through_a_file(tmp_path):
 
 
 def test_calibrate_finds_aruco_markers_laid_on_the_floor(tmp_path):
-    from allibot.calibrate import main
+    from allibot.floormap.tool import main
 
     floor_to_pixel = np.array([[400.0, 0.0, 80.0], [0.0, -400.0, 400.0], [0.0, 0.0, 1.0]])
     calib = FloorCalibration(np.linalg.inv(floor_to_pixel))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from allibot.backends import ControlCommand
-from allibot.episode import run_episode, steering_for
-from allibot.experiment import Experiment
+from allibot.env.episode import run_episode, steering_for
+from allibot.env.experiment import Experiment
 from allibot.physics.water import GRAVITY, WaterConfig, WaterModel
 from tests.backend_factory import SIM_BACKENDS, make_backend
 

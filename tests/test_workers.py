@@ -7,7 +7,7 @@ import os
 import pytest
 
 from allibot.config import compose_config
-from allibot.experiment import workers_for
+from allibot.env.experiment import workers_for
 
 
 @pytest.mark.parametrize(("cores", "expected"), [(1, 1), (2, 3), (3, 4), (4, 6)])

@@ -73,7 +73,7 @@ class Backend(ABC):
 
     A run is ``reset(seed)`` → ``begin(...)`` → ``apply(command)`` and ``advance(period)``
     once per control period → ``end()``; ``close()`` releases the backend. The backend
-    never ends a run itself: ``allibot.episode`` reads the observations and ends it
+    never ends a run itself: ``allibot.env.episode`` reads the observations and ends it
     (docs/episode.md).
 
     The safety limits are applied here, in ``apply``, for every backend: each joint target
@@ -195,7 +195,7 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
     ``advance`` by ``energy_meter``: each engine's ``_advance`` hands it the steps' servo
     torques and joint velocities (``allibot/physics/energy.py``).
 
-    **Episode end**, decided by ``allibot/episode.py`` from the observations (docs/episode.md):
+    **Episode end**, decided by ``allibot/env/episode.py`` from the observations (docs/episode.md):
     ``reached`` (marker centroid within ``task.acceptance_radius_m`` of the goal),
     ``timeout`` (``task.timeout_s`` simulated), ``flipped`` (``tilt_deg`` above
     ``task.flip_tilt_deg``), ``left_arena`` (beyond ``task.arena_half_width_m`` beside the

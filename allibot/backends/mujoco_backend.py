@@ -44,7 +44,7 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
     or BADQACC warning), which a run ends as ``failed``.
 
     **Episode end**: ``reached``, ``timeout``, ``flipped``, ``left_arena`` or ``failed``,
-    decided by ``allibot/episode.py`` (see ``SimulatorBackend``, docs/episode.md).
+    decided by ``allibot/env/episode.py`` (see ``SimulatorBackend``, docs/episode.md).
 
     **Overrides**: ``_build``, ``_reset`` and ``_advance``, the required override points.
     """

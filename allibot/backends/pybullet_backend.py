@@ -39,7 +39,7 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
     ``finite`` is False once the base, a joint or a marker is non-finite (then no tilt).
 
     **Episode end**: ``reached``, ``timeout``, ``flipped``, ``left_arena`` or ``failed``,
-    decided by ``allibot/episode.py`` (see ``SimulatorBackend``, docs/episode.md).
+    decided by ``allibot/env/episode.py`` (see ``SimulatorBackend``, docs/episode.md).
 
     **Overrides**: ``_build``, ``_reset``, ``_advance`` (required) and ``close``, which disconnects the engine.
     """

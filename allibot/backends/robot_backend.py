@@ -19,7 +19,7 @@ import numpy as np
 
 from allibot.backends.base import Backend, ControlCommand, Observation, OnboardSteering
 from allibot.backends.config import RobotBackendConfig
-from allibot.clock import SharedClock, WallClock
+from allibot.core.clock import SharedClock, WallClock
 from allibot.hardware.link import LinkError, SerialLink
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
 from allibot.physics.energy import ServoEnergy
@@ -76,7 +76,7 @@ class RobotBackend(Backend):
     **Start** ``reset(seed)``: the operator places the robot (prompted when ``interactive``);
     the first frame showing both markers. ``seed`` is unused: the start is where it stands.
 
-    **Episode end** (``allibot/episode.py``, docs/episode.md; the backend never ends a run):
+    **Episode end** (``allibot/env/episode.py``, docs/episode.md; the backend never ends a run):
     ``reached`` (marker centroid within ``task.acceptance_radius_m`` of the goal),
     ``timeout`` (``task.timeout_s`` on the camera's clock), ``left_arena`` (beyond
     ``task.arena_half_width_m``), ``failed`` (a ``fault``); never ``flipped``, as no tilt is

@@ -2,6 +2,6 @@
 
 from allibot.config.compose import CONF_DIR, compose_config
 from allibot.config.validate import validate
-from allibot.errors import ConfigError
+from allibot.core.errors import ConfigError
 
 __all__ = ["CONF_DIR", "ConfigError", "compose_config", "validate"]

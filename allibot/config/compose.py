@@ -9,7 +9,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from allibot.config.schema import register_configs
-from allibot.errors import ConfigError
+from allibot.core.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 GROUPS = ("robot", "terrain", "gait", "backend", "optimizer")  # the groups whose option a saved config names

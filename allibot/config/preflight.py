@@ -12,7 +12,7 @@ from omegaconf import DictConfig
 from allibot.config.compose import apply_calibration, compose_config
 from allibot.config.errors import one_line
 from allibot.config.validate import validate
-from allibot.errors import ConfigError
+from allibot.core.errors import ConfigError
 
 # Hydra's flags that name another primary config or config folder (each takes a value).
 CONFIG_FLAGS = ("--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd")

@@ -19,8 +19,8 @@ from allibot.config.schema import (
     OptimizerConfig,
     context_schedule,
 )
-from allibot.errors import ConfigError
-from allibot.results import read_mode
+from allibot.core.errors import ConfigError
+from allibot.record.results import read_mode
 
 MODES = ("optimize", "evaluate", "calibrate")
 MAX_SLOPE_DEG = 15.0
@@ -240,7 +240,7 @@ def _validate_context(cfg: DictConfig) -> None:
 
 def _validate_evaluate_from_run(cfg: DictConfig) -> None:
     """``evaluate.from_run``: a finished contextual optimization, asked for a slope in its range."""
-    from allibot.results import RESULT_FILE
+    from allibot.record.results import RESULT_FILE
 
     source = cfg.evaluate.from_run
     if source is None:

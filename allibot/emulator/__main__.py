@@ -12,10 +12,10 @@ from pathlib import Path
 
 import allibot.emulator
 from allibot.config.preflight import preflight
+from allibot.core.errors import ConfigError, exit_with
 from allibot.emulator.camera import CameraServer
 from allibot.emulator.firmware import AvrFirmware, Firmware, MirrorFirmware
 from allibot.emulator.robot import EmulatedRobot
-from allibot.errors import ConfigError, exit_with
 from allibot.hardware.avr_session import AvrSession
 from allibot.hardware.firmware_build import FIRMWARE, ToolMissing, build
 from allibot.robot.geometry import RobotGeometry

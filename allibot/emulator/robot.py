@@ -3,7 +3,7 @@
 The host's bytes reach the firmware through a real pty; the firmware's replies go back
 the same way. Every control period the firmware and the body advance together by the
 same simulated time (the firmware's joint set-points drive the body), published in the
-clock file (``allibot.clock``), never faster than the wall clock. A host on that clock
+clock file (``allibot.core.clock``), never faster than the wall clock. A host on that clock
 (``backend.clock``) says how far it has got, and the emulator waits for it rather than
 run more than ``LEAD_S`` ahead (lock-step), unless a fault is on or the host has not
 waited for anything for ``FREE_AFTER_S`` (its heartbeat stood still: it is gone). Faults
@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from allibot.backends import ControlCommand
-from allibot.clock import ClockFile
 from allibot.config import compose_config
+from allibot.core.clock import ClockFile
 from allibot.emulator.firmware import Firmware
-from allibot.experiment import Experiment
+from allibot.env.experiment import Experiment
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Decoder, Message, State, Type, gait_params
 from allibot.robot.geometry import RobotGeometry
 

@@ -20,8 +20,8 @@ from collections.abc import Callable
 
 import serial
 
-from allibot.clock import WallClock
-from allibot.errors import BackendFault
+from allibot.core.clock import WallClock
+from allibot.core.errors import BackendFault
 from allibot.hardware.protocol import VERSION, Decoder, Message, Type
 
 

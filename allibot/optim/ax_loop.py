@@ -14,7 +14,7 @@ from gpytorch.utils.warnings import NumericalWarning
 from omegaconf import DictConfig
 
 from allibot.config.schema import acquisition_in_use, is_multi_objective
-from allibot.logs import adopt_library_loggers
+from allibot.core.logs import adopt_library_loggers
 from allibot.optim.ax_private import (
     fitted_model,
     refit_current_node,
@@ -33,9 +33,9 @@ from allibot.optim.objectives import (
 )
 from allibot.optim.pareto import front_of
 from allibot.optim.prior_gp import prior_weight
+from allibot.optim.priors import PriorPoints
 from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
-from allibot.priors import PriorPoints
-from allibot.results import (
+from allibot.record.results import (
     FAILED_SPEED_CM_S,
     ModelBest,
     OptimizationResult,
@@ -48,7 +48,7 @@ AX_EXPERIMENT_FILE = "ax_experiment.json"
 
 
 def quiet_ax() -> None:
-    """Ax logs every step at INFO (to the run's log, see ``allibot.logs``); BoTorch and
+    """Ax logs every step at INFO (to the run's log, see ``allibot.core.logs``); BoTorch and
     GPyTorch warn on every optimizer restart and on the tiny noise of near-identical
     repeats. Our own progress lines say what matters."""
     adopt_library_loggers()

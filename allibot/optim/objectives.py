@@ -12,7 +12,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from allibot.config.schema import is_multi_objective
-from allibot.results import PointSummary
+from allibot.record.results import PointSummary
 
 # The Ax metrics, named as the record names the points' means.
 SPEED_METRIC = "speed_cm_s"

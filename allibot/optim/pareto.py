@@ -6,7 +6,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from allibot.optim.objectives import COST_METRIC, SPEED_METRIC, predicted
-from allibot.results import FrontPoint, OptimizationResult, ParetoFront
+from allibot.record.results import FrontPoint, OptimizationResult, ParetoFront
 
 
 def front_of(

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from allibot.results import (
+from allibot.record.results import (
     RESULT_FILE,
     Baseline,
     Best,

@@ -25,17 +25,17 @@ from allibot.backends.base import Observation
 from allibot.config.compose import load_saved_config
 from allibot.config.schema import context_schedule, recorded_optimizer
 from allibot.config.validate import validate
-from allibot.episode import EpisodeResult, task_from
-from allibot.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
-from allibot.experiment import Experiment, PointResult
+from allibot.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
+from allibot.core.progress import Progress, format_params, format_speed
+from allibot.env.episode import EpisodeResult, task_from
+from allibot.env.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.context import recommended_slopes, slope_for
 from allibot.optim.interrupts import DeferredInterrupts
 from allibot.optim.pareto import describe_front
+from allibot.optim.priors import absolute_sources, describe_prior, prior_of
 from allibot.optim.record import RunRecord
-from allibot.priors import absolute_sources, describe_prior, prior_of
-from allibot.progress import Progress, format_params, format_speed
-from allibot.results import (
+from allibot.record.results import (
     CONFIG_FILE,
     GP_GENERATOR,
     LOG_FILE,

@@ -25,8 +25,8 @@ from allibot.config.schema import ACQUISITIONS, MULTI_OBJECTIVE_ACQUISITION, STR
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 from allibot.optim.kernel import kernel_options
 from allibot.optim.prior_gp import PriorGP
-from allibot.priors import PriorPoints
-from allibot.results import GP_GENERATOR, SOBOL_GENERATOR
+from allibot.optim.priors import PriorPoints
+from allibot.record.results import GP_GENERATOR, SOBOL_GENERATOR
 
 ACQUISITION_CLASSES = {
     "ei_plus": LogExpectedImprovement,

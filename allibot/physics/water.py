@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from allibot.errors import ConfigError
+from allibot.core.errors import ConfigError
 
 GRAVITY = 9.81
 

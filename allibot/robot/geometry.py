@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from allibot.errors import ConfigError
+from allibot.core.errors import ConfigError
 
 BODY_JOINTS = ("head_joint", "torso_joint", "tail_joint_2", "tail_joint_1")
 LEG_NAMES = ("front_left", "front_right", "rear_left", "rear_right")  # legs 1..4

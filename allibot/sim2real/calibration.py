@@ -29,10 +29,10 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import compose_config
-from allibot.errors import ConfigError
-from allibot.experiment import Experiment
-from allibot.progress import Progress
-from allibot.results import write_json_atomic
+from allibot.core.errors import ConfigError
+from allibot.core.progress import Progress
+from allibot.env.experiment import Experiment
+from allibot.record.results import write_json_atomic
 from allibot.sim2real.measurements import Measurement, load_measurements
 
 CALIBRATED_FILE = "calibrated.yaml"

@@ -17,8 +17,15 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from allibot.errors import ConfigError
-from allibot.results import RESULT_FILE, EvaluateResult, OptimizationResult, PointSummary, TrialStatus, load_result
+from allibot.core.errors import ConfigError
+from allibot.record.results import (
+    RESULT_FILE,
+    EvaluateResult,
+    OptimizationResult,
+    PointSummary,
+    TrialStatus,
+    load_result,
+)
 
 SPEED_COLUMN = "speed_cm_s"
 CONTEXT_COLUMNS = ("terrain", "slope_deg", "gait")

@@ -19,7 +19,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
-from allibot.errors import TrackingError
+from allibot.core.errors import TrackingError
 
 PAGE = Path(__file__).with_name("live.html")
 HOST = "127.0.0.1"  # the operator's own machine: nothing to bind on a network

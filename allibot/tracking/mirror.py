@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import CONF_DIR
 from allibot.config.schema import acquisition_in_use, recorded_optimizer
-from allibot.results import (
+from allibot.record.results import (
     Baseline,
     Confirmation,
     OptimizationResult,

@@ -25,10 +25,10 @@ from mlflow.entities import Metric, Param, RunTag
 from mlflow.exceptions import MlflowException
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID
 
-from allibot.errors import TrackingError, describe
-from allibot.logs import adopt_library_loggers
-from allibot.progress import format_speed
-from allibot.results import PointSummary, TrialStatus, reached_fraction
+from allibot.core.errors import TrackingError, describe
+from allibot.core.logs import adopt_library_loggers
+from allibot.core.progress import format_speed
+from allibot.record.results import PointSummary, TrialStatus, reached_fraction
 from allibot.tracking.outage import OutageGuard
 from allibot.tracking.store import (
     check_server,

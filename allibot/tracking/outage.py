@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Iterator
 from typing import TypeVar
 
-from allibot.errors import describe
+from allibot.core.errors import describe
 from allibot.tracking.store import unreachable
 
 T = TypeVar("T")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from allibot.results import OptimizationResult, Trial
+from allibot.record.results import OptimizationResult, Trial
 
 
 def pyplot():

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from allibot.errors import TrackingError
+from allibot.core.errors import TrackingError
 
 T = TypeVar("T")
 STORE_DIR = Path("outputs")

@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from allibot.errors import BackendFault
+from allibot.core.errors import BackendFault
 
 
 class CalibrationError(BackendFault, ValueError):

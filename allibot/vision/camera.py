@@ -14,8 +14,8 @@ import time
 import cv2
 import numpy as np
 
-from allibot.clock import WallClock
-from allibot.errors import BackendFault
+from allibot.core.clock import WallClock
+from allibot.core.errors import BackendFault
 
 
 class CameraError(BackendFault):

@@ -38,7 +38,7 @@ def sweep_size(multirun: DictConfig) -> int:
 
 def jobs_done(sweep_dir: Path) -> int:
     """Jobs whose record is no longer running (records are replaced atomically: never half-written)."""
-    from allibot.results import RESULT_FILE
+    from allibot.record.results import RESULT_FILE
 
     return sum(json.loads(p.read_text()).get("status") != "running" for p in sweep_dir.glob(f"*/{RESULT_FILE}"))
 
@@ -54,10 +54,10 @@ class SweepCallback(Callback):
 
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
         """One progress line per finished job (in the job's own process, which a launcher may run anywhere)."""
-        from allibot.progress import format_done, stamped
+        from allibot.core.progress import format_done, stamped
 
         if multiprocessing.parent_process() is not None and "Joblib" in str(config.hydra.launcher.get("_target_")):
-            from allibot.app import leave_without_teardown
+            from allibot.cli.app import leave_without_teardown
 
             leave_without_teardown()  # a joblib worker: the sweep ends when its workers have
 
@@ -73,8 +73,8 @@ class SweepCallback(Callback):
         print(line, file=sys.stderr, flush=True)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        from allibot.progress import format_speed
-        from allibot.results import RESULT_FILE, EvaluateResult, load_result
+        from allibot.core.progress import format_speed
+        from allibot.record.results import RESULT_FILE, EvaluateResult, load_result
 
         sweep_dir = Path(config.hydra.sweep.dir)
         rows = []

@@ -25,7 +25,7 @@ import numpy as np
 
 from allibot.backends.base import Backend, ControlCommand, Observation
 from allibot.control.guidance import PDSteering, bearing_error
-from allibot.errors import BackendFault
+from allibot.core.errors import BackendFault
 from allibot.gait.base import Gait
 from allibot.physics.energy import ServoEnergy, cost_of_transport
 

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from allibot.errors import exit_with
-from allibot.progress import Progress, format_done, format_params
-from allibot.results import CONFIG_FILE, RESULT_FILE, Header, OptimizationResult, RunStatus, load_result
+from allibot.core.errors import exit_with
+from allibot.core.progress import Progress, format_done, format_params
+from allibot.record.results import CONFIG_FILE, RESULT_FILE, Header, OptimizationResult, RunStatus, load_result
 from allibot.tracking.plots import pyplot
 from allibot.tracking.store import default_uri
 
@@ -533,7 +533,3 @@ def main(argv: list[str] | None = None) -> None:
     if not args.no_mlflow:
         experiment = results[0].experiment
         print(f"logged to MLflow run {log_report(out, uri, experiment, sweep)} ({uri})")
-
-
-if __name__ == "__main__":
-    main()

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from allibot.errors import EXIT_FAILED, AllibotError, describe, exit_with
-from allibot.results import CONFIG_FILE, RESULT_FILE, read_mode
+from allibot.core.errors import EXIT_FAILED, AllibotError, describe, exit_with
+from allibot.record.results import CONFIG_FILE, RESULT_FILE, read_mode
 
 TOOL = "sync"
 MULTIRUN_FILE = "multirun.yaml"  # Hydra writes it at the top of a sweep directory
@@ -64,7 +64,3 @@ def main(argv: list[str] | None = None) -> None:
             exit_with(TOOL, str(exc))
         except Exception as exc:  # the store failed midway: what was pushed is kept in the record
             exit_with(TOOL, f"{run_dir}: {describe(exc)}; run it again, it creates nothing twice", EXIT_FAILED)
-
-
-if __name__ == "__main__":
-    main()

@@ -21,9 +21,9 @@ from omegaconf import DictConfig, OmegaConf
 from allibot.backends import Backend, backend_from_config
 from allibot.backends.base import Observation
 from allibot.backends.config import MujocoBackendConfig, RobotBackendConfig
-from allibot.episode import EpisodeResult, run_episode, steering_for, task_from
+from allibot.env.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
-from allibot.results import PointSummary
+from allibot.record.results import PointSummary
 from allibot.robot.geometry import build_geometry
 
 
@@ -131,7 +131,7 @@ def workers_for(cfg: DictConfig) -> int:
         return workers
     if backend is not MujocoBackendConfig:
         return 1
-    from allibot.cores import cores_per_job
+    from allibot.core.cores import cores_per_job
 
     cores = cores_per_job()
     return cores + cores // 2 if cores > 1 else 1

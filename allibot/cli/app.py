@@ -23,7 +23,7 @@ from allibot.config.help import app_help, wants_help
 from allibot.config.preflight import preflight
 from allibot.config.schema import register_configs
 from allibot.config.validate import validate, warnings_for
-from allibot.errors import (
+from allibot.core.errors import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     BackendFault,
@@ -33,8 +33,8 @@ from allibot.errors import (
     describe,
     exit_with,
 )
-from allibot.priors import prior_of
-from allibot.results import LOG_FILE
+from allibot.optim.priors import prior_of
+from allibot.record.results import LOG_FILE
 
 register_configs()  # also where a launcher unpickles the task in another process (Ray)
 
@@ -65,11 +65,11 @@ def run(cfg: DictConfig) -> float | None:
 
 
 def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
-    from allibot.cores import limit_torch_threads
+    from allibot.core.cores import limit_torch_threads
 
-    limit_torch_threads()  # before Ax brings torch in: the GP fits are small (allibot/cores.py)
+    limit_torch_threads()  # before Ax brings torch in: the GP fits are small (allibot/core/cores.py)
     if cfg.mode == "evaluate":
-        from allibot.evaluate import run_evaluate
+        from allibot.cli.evaluate import run_evaluate
 
         try:
             return run_evaluate(cfg, run_dir).mean_speed_cm_s

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from allibot.errors import ConfigError
+from allibot.core.errors import ConfigError
 
 SIM_SLOT, HOST_SLOT, BEAT_SLOT = 0, 8, 16
 FILE_SIZE = 24

@@ -8,10 +8,10 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from allibot.episode import EpisodeResult
-from allibot.experiment import Experiment
-from allibot.progress import Progress, format_params, format_speed
-from allibot.results import CONFIG_FILE, RESULT_FILE, EvaluateResult, Header, save_result
+from allibot.core.progress import Progress, format_params, format_speed
+from allibot.env.episode import EpisodeResult
+from allibot.env.experiment import Experiment
+from allibot.record.results import CONFIG_FILE, RESULT_FILE, EvaluateResult, Header, save_result
 
 
 def describe(result: EpisodeResult) -> str:

@@ -1,4 +1,4 @@
-"""``python -m allibot.calibrate``: the overhead camera's pixel → floor homography, saved for backend=robot.
+"""``python -m allibot.floormap``: the overhead camera's pixel → floor homography, saved for backend=robot.
 
 Two ways, both from one frame of the camera (``--camera``, as ``backend.camera``):
 
@@ -23,10 +23,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from allibot.errors import exit_with
+from allibot.core.errors import exit_with
 from allibot.vision.calibration import FloorCalibration
 
-TOOL = "allibot.calibrate"
+TOOL = "allibot.floormap"
 
 
 def aruco_points(frame: np.ndarray, layout: dict[str, list[float]]) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +86,3 @@ def main(argv: list[str] | None = None) -> None:
     calibration.save(args.out)
     error = max(float(np.linalg.norm(calibration.to_floor(p) - f)) for p, f in zip(pixels, floor, strict=True))
     print(f"wrote {args.out} from {len(pixels)} points; largest residual {1000 * error:.1f} mm", file=sys.stderr)
-
-
-if __name__ == "__main__":
-    main()

@@ -20,9 +20,9 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from allibot.errors import ConfigError
-from allibot.logs import adopt_library_loggers
-from allibot.results import (
+from allibot.core.errors import ConfigError
+from allibot.core.logs import adopt_library_loggers
+from allibot.record.results import (
     FAILED_SPEED_CM_S,
     GP_GENERATOR,
     RESULT_FILE,

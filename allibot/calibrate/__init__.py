@@ -1,0 +1,1 @@
+"""Deprecated name of ``allibot.floormap`` (the camera's floor map), kept for one release."""

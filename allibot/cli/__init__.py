@@ -1,0 +1,1 @@
+"""The command line ``python -m allibot`` and the modes it dispatches to."""

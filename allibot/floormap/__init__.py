@@ -1,0 +1,1 @@
+"""``python -m allibot.floormap``: the overhead camera's pixel-to-floor map, for ``backend=robot``."""

@@ -1,0 +1,3 @@
+from allibot.floormap.tool import main
+
+main()

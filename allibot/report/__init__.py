@@ -1,0 +1,1 @@
+"""``python -m allibot.report``: figures and ``report.md`` from finished optimizations."""

@@ -1,0 +1,3 @@
+from allibot.report.study import main
+
+main()

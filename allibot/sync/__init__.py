@@ -1,0 +1,1 @@
+"""``python -m allibot.sync``: push what an MLflow store misses of the records."""

@@ -1,0 +1,3 @@
+from allibot.sync.catch_up import main
+
+main()
