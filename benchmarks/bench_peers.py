@@ -247,8 +247,9 @@ def project(
     )
     result = run_optimize(cfg, run_dir, progress=Quiet())
     # The model's pick once the record has one; the best trial; the baseline if every trial failed.
-    best = getattr(result, "best_model", None) or result.best or result.baseline
-    observed = [Observation({n: t.params[n] for n in bounds}, t.mean_speed_cm_s or 0.0) for t in result.trials]
+    best = getattr(result, "best_model", None) or result.best or result.baseline.measurement
+    measured = [t.measurement for t in result.trials]
+    observed = [Observation({n: p.params[n] for n in bounds}, p.mean_speed_cm_s or 0.0) for p in measured]
     return {n: float(best.params[n]) for n in bounds}, observed
 
 

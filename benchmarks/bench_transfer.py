@@ -176,11 +176,13 @@ def best_observed_values(result: OptimizationResult, truth: SimulatorObjective, 
             cache[key] = truth.true_value({n: params[n] for n in names})
         return cache[key]
 
-    best_params, best_mean = result.baseline.params, result.baseline.mean_speed_cm_s or 0.0
+    baseline = result.baseline.measurement
+    best_params, best_mean = baseline.params, baseline.mean_speed_cm_s or 0.0
     values = []
     for trial in result.trials:
-        if trial.status == TrialStatus.COMPLETED and (trial.mean_speed_cm_s or 0.0) > best_mean:
-            best_params, best_mean = trial.params, trial.mean_speed_cm_s
+        point = trial.measurement
+        if trial.status == TrialStatus.COMPLETED and (point.mean_speed_cm_s or 0.0) > best_mean:
+            best_params, best_mean = point.params, point.mean_speed_cm_s
         values.append(true_value(best_params))
     return values
 

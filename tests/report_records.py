@@ -14,6 +14,7 @@ from allibot.record.results import (
     Header,
     OptimizationResult,
     ParetoFront,
+    PointSummary,
     RunStatus,
     Trial,
     TrialStatus,
@@ -22,6 +23,11 @@ from allibot.record.results import (
 
 SPACE = {"A_K": [15.0, 30.0], "A_B": [15.0, 30.0], "T": [3.0, 6.0]}
 FIXED = {"A_H": 25.0, "phase_lag": 0.0, "body_phase": -0.0833}
+
+
+def reached(params: dict[str, float], speed: float) -> PointSummary:
+    """One run of ``params`` that reached the goal at ``speed``."""
+    return PointSummary(params=params, speeds_cm_s=[speed], mean_speed_cm_s=speed, episode_statuses=["reached"])
 
 
 def _finished(header: Header, tuned: dict[str, float], speed: float, **fields) -> OptimizationResult:
@@ -34,26 +40,12 @@ def _finished(header: Header, tuned: dict[str, float], speed: float, **fields) -
         search_space=SPACE,
         **fields,
     )
-    result.baseline = Baseline(
-        params={**FIXED, "A_K": 20.0, "A_B": 20.0, "T": 4.5},
-        speeds_cm_s=[4.0],
-        mean_speed_cm_s=4.0,
-        episode_statuses=["reached"],
-    )
-    result.trials = [
-        Trial(
-            params=params,
-            speeds_cm_s=[speed],
-            mean_speed_cm_s=speed,
-            episode_statuses=["reached"],
-            index=1,
-            status=TrialStatus.COMPLETED,
-        )
-    ]
+    baseline = {**FIXED, "A_K": 20.0, "A_B": 20.0, "T": 4.5}
+    result.baseline = Baseline(measurement=reached(baseline, 4.0))
+    result.trials = [Trial(measurement=reached(params, speed), index=1, status=TrialStatus.COMPLETED)]
     result.best = Best(1, params, speed, None, 1, 1)
-    result.confirmation = Confirmation(
-        params=params, speeds_cm_s=[speed], mean_speed_cm_s=speed, status=TrialStatus.COMPLETED
-    )
+    measured = PointSummary(params=params, speeds_cm_s=[speed], mean_speed_cm_s=speed)
+    result.confirmation = Confirmation(measurement=measured, status=TrialStatus.COMPLETED)
     return result
 
 
@@ -92,7 +84,8 @@ def contextual_run(seed: int) -> OptimizationResult:
             7.0 - 0.3 * s,
             0.1,
             Confirmation(
-                params={}, speeds_cm_s=[6.9 - 0.3 * s], mean_speed_cm_s=6.9 - 0.3 * s, status="completed"
+                measurement=PointSummary(params={}, speeds_cm_s=[6.9 - 0.3 * s], mean_speed_cm_s=6.9 - 0.3 * s),
+                status="completed",
             ),
         )
         for s in slopes

@@ -18,6 +18,7 @@ from allibot.record.results import (
     EvaluateResult,
     Header,
     OptimizationResult,
+    PointSummary,
     RunStatus,
     Trial,
     TrialStatus,
@@ -44,10 +45,16 @@ def prior_points(speed, n: int = 32, seed: int = 7) -> list[tuple[dict[str, floa
     return [({"a": float(a), "b": float(b)}, speed({"a": float(a), "b": float(b)})) for a, b in unit]
 
 
+def measured(params: dict[str, float], speed: float, **runs) -> PointSummary:
+    """One run of ``params`` at ``speed``; ``runs``: its other per-run fields."""
+    return PointSummary(params=params, speeds_cm_s=[speed], mean_speed_cm_s=speed, **runs)
+
+
 def write_evaluation(run_dir: Path, params: dict[str, float], speed: float) -> Path:
     """``mode=evaluate``'s record of one point."""
     header = Header("evaluate", "mujoco", "rough", 0.0, "trot", 0)
-    result = EvaluateResult(header, params, [speed], speed, [10.0], [True], ["reached"], [""])
+    point = measured(params, speed, travel_times_s=[10.0], episode_statuses=["reached"])
+    result = EvaluateResult(header=header, measurement=point, reached_goal=[True], reasons=[""])
     run_dir.mkdir(parents=True, exist_ok=True)
     save_result(run_dir / "result.json", result)
     return run_dir
@@ -63,11 +70,9 @@ def write_record(
     header = Header("optimize", "mujoco", "rough", 0.0, gait, 0)
     (first, first_speed), *rest = points
     result = OptimizationResult(header, status=RunStatus.COMPLETED, search_space=space or SPACE)
-    result.baseline = Baseline(params=first, speeds_cm_s=[first_speed], mean_speed_cm_s=first_speed)
+    result.baseline = Baseline(measurement=measured(first, first_speed))
     result.trials = [
-        Trial(
-            params=p, speeds_cm_s=[v], mean_speed_cm_s=v, index=i + 1, status=TrialStatus.COMPLETED, generator="GP"
-        )
+        Trial(measurement=measured(p, v), index=i + 1, status=TrialStatus.COMPLETED, generator="GP")
         for i, (p, v) in enumerate(rest)
     ]
     run_dir.mkdir(parents=True, exist_ok=True)

@@ -102,7 +102,7 @@ def test_a_replayed_record_recommends_what_the_run_recommended(compose):
     from types import SimpleNamespace
 
     from allibot.optim.ax_loop import AxLoop
-    from allibot.record.results import PointSummary, Trial, TrialStatus
+    from allibot.record.results import Baseline, PointSummary, Trial, TrialStatus
 
     cfg = compose("optimizer.max_evaluations=7")
     loop = AxLoop(cfg)
@@ -112,13 +112,13 @@ def test_a_replayed_record_recommends_what_the_run_recommended(compose):
     for _ in range(7):  # 3 Sobol points, then 4 GP points, noisy as measured points are
         index, params, generator = loop.next_trial()
         speed = 2.0 + params["A_B"] / 10 - (params["T"] - 3.5) ** 2 / 4
-        trial = Trial(params=params, mean_speed_cm_s=speed, sem_cm_s=0.05, status=TrialStatus.COMPLETED)
-        trial.generator = generator
-        loop.tell(index, trial, generator)
+        point = PointSummary(params=params, mean_speed_cm_s=speed, sem_cm_s=0.05)
+        trial = Trial(measurement=point, status=TrialStatus.COMPLETED, generator=generator)
+        loop.tell(index, point, generator)
         trials.append(trial)
     expected = loop.best_model()
     resumed = AxLoop(cfg)
-    resumed.replay(SimpleNamespace(baseline=baseline, trials=trials))
+    resumed.replay(SimpleNamespace(baseline=Baseline(measurement=baseline), trials=trials))
     assert resumed.strategy.current_node_name == "GP", UPGRADE_HINT
     got = resumed.best_model()
     assert got is not None and expected is not None

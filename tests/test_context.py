@@ -27,6 +27,7 @@ from allibot.record.results import (
     ContextResult,
     Header,
     OptimizationResult,
+    PointSummary,
     Trial,
     TrialStatus,
     load_result,
@@ -71,7 +72,7 @@ def test_one_gp_over_gait_and_slope_recommends_the_gait_each_slope_needs(compose
     record = OptimizationResult(Header("optimize", "mujoco", "rough", 0.0, "trot", 0))
     baseline = measured({"A_K": 20.0, "A_B": 20.0, "T": 4.5}, 0.0)
     loop.attach_baseline(baseline)
-    record.baseline = Baseline(**vars(baseline))
+    record.baseline = Baseline(measurement=baseline)
     schedule = context_schedule(cfg.optimizer)
     for n in range(1, 19):
         slope = slope_for(schedule, n)
@@ -79,7 +80,7 @@ def test_one_gp_over_gait_and_slope_recommends_the_gait_each_slope_needs(compose
         point = measured(tuned, slope)
         loop.tell(index, point, node, slope)
         record.trials.append(
-            Trial(**vars(point), index=index, status="completed", generator=node, slope_deg=slope)
+            Trial(measurement=point, index=index, status="completed", generator=node, slope_deg=slope)
         )
     # Ax ran every trial at its schedule's slope (the optimizer observes it, never chooses it).
     ran_at = loop.client.summarize().set_index("trial_index")["slope_deg"]
@@ -106,13 +107,14 @@ def test_the_incumbent_is_taken_at_the_trials_slope():
 
 def test_a_contextual_record_round_trips_and_a_plain_one_has_no_context_keys(tmp_path):
     header = Header("optimize", "mujoco", "rough", 0.0, "trot", 0)
-    plain = OptimizationResult(header, trials=[Trial(params={"A_K": 20.0}, index=1, status=TrialStatus.COMPLETED)])
+    point = PointSummary(params={"A_K": 20.0})
+    plain = OptimizationResult(header, trials=[Trial(measurement=point, index=1, status=TrialStatus.COMPLETED)])
     save_result(tmp_path / "plain.json", plain)
     text = (tmp_path / "plain.json").read_text()
     assert '"context"' not in text and text.count('"slope_deg"') == 1  # the header's alone
     contextual = OptimizationResult(
         header,
-        trials=[Trial(params={"A_K": 20.0}, index=1, status=TrialStatus.COMPLETED, slope_deg=-2.0)],
+        trials=[Trial(measurement=point, index=1, status=TrialStatus.COMPLETED, slope_deg=-2.0)],
         context=ContextResult(
             "slope", [-5.0, 5.0], [-2.0, 2.0], [ContextRecommendation(2.0, {"A_K": 21.0}, 6.0, 0.1)]
         ),
@@ -121,10 +123,15 @@ def test_a_contextual_record_round_trips_and_a_plain_one_has_no_context_keys(tmp
     assert load_result(tmp_path / "context.json") == contextual
     # Best so far, like best, among the trials at the header's slope (0): a descent's speed is not one.
     contextual.trials += [
-        Trial(params={"A_K": 25.0}, index=2, status=TrialStatus.COMPLETED, mean_speed_cm_s=v, slope_deg=s)
+        Trial(
+            measurement=PointSummary(params={"A_K": 25.0}, mean_speed_cm_s=v),
+            index=2,
+            status=TrialStatus.COMPLETED,
+            slope_deg=s,
+        )
         for v, s in ((9.0, -2.0), (7.0, 0.0), (8.0, 2.0))
     ]
-    contextual.trials[0].mean_speed_cm_s = 10.0
+    contextual.trials[0].measurement.mean_speed_cm_s = 10.0
     assert contextual.best_so_far() == [None, None, 7.0, 7.0]
     assert load_result(tmp_path / "plain.json") == plain
 
@@ -191,15 +198,16 @@ def test_evaluate_asks_the_finished_run_for_any_slope_in_range(contextual_run, c
     cfg = compose("mode=evaluate", f"evaluate.from_run={run_dir}", "slope=1.5", "optimizer.repeats=1")
     validate(cfg)
     evaluation = run_evaluate(cfg, tmp_path)
-    assert evaluation.from_run == str(run_dir) and evaluation.header.slope_deg == 1.5
-    assert evaluation.predicted_speed_cm_s is not None
-    tuned = {n: evaluation.params[n] for n in SPACE}
+    assert evaluation.recommended_by.from_run == str(run_dir) and evaluation.header.slope_deg == 1.5
+    assert evaluation.recommended_by.predicted_speed_cm_s is not None
+    measured = evaluation.measurement
+    tuned = {n: measured.params[n] for n in SPACE}
     assert all(SPACE[n][0] <= v <= SPACE[n][1] for n, v in tuned.items())
     assert load_result(tmp_path / "result.json") == evaluation
     # It ran at 1.5 deg on the run's own course: what an engine there gives, with evaluate's seeds.
     experiment = Experiment(compose(*CONTEXT, "slope=1.5"))
     try:
-        assert experiment.evaluate_point(evaluation.params, 1, point=0).speeds_cm_s == evaluation.speeds_cm_s
+        assert experiment.evaluate_point(measured.params, 1, point=0).speeds_cm_s == measured.speeds_cm_s
     finally:
         experiment.close()
     # At a slope the run recommended for, the record's recommendation is run.
@@ -207,8 +215,8 @@ def test_evaluate_asks_the_finished_run_for_any_slope_in_range(contextual_run, c
         compose("mode=evaluate", f"evaluate.from_run={run_dir}", "slope=3", "optimizer.repeats=1"), tmp_path
     )
     (recorded,) = [r for r in record["context"]["recommendations"] if r["slope_deg"] == 3.0]
-    assert {n: at_three.params[n] for n in SPACE} == recorded["params"]
-    assert at_three.predicted_speed_cm_s == recorded["predicted_speed_cm_s"]
+    assert {n: at_three.measurement.params[n] for n in SPACE} == recorded["params"]
+    assert at_three.recommended_by.predicted_speed_cm_s == recorded["predicted_speed_cm_s"]
 
 
 @pytest.mark.slow  # two processes, about 30 s

@@ -108,7 +108,8 @@ def test_an_old_record_without_energy_loads_with_nulls(tmp_path, name):
     old = json.loads((OLD_RECORDS / name).read_text())
     assert "mechanical_work_j" not in json.dumps(old)
     result = load_result(OLD_RECORDS / name)
-    points = [result] if name.startswith("evaluate") else [result.baseline, *result.trials]
+    records = [result] if name.startswith("evaluate") else [result.baseline, *result.trials]
+    points = [r.measurement for r in records]
     for point in points:
         assert point.mean_mechanical_work_j is None and point.mean_cost_of_transport is None
         assert point.mechanical_work_j == [] and point.robot_mass_kg is None

@@ -53,7 +53,7 @@ def test_the_gait_against_slope_is_each_slopes_recommended_point_and_the_context
     (study,) = plotted["slope_study"]  # the two-objective and the contextual runs are not the study's
     assert study["slope_deg"] == SLOPES and study["runs"] == [2] * len(SLOPES)
     for i, slope in enumerate(SLOPES):
-        confirmed = [records[f"study{slope:+g}-{seed}"].confirmation.params for seed in (0, 1)]
+        confirmed = [records[f"study{slope:+g}-{seed}"].confirmation.measurement.params for seed in (0, 1)]
         for name in ("A_K", "A_B", "T"):
             assert study["mean"][name][i] == pytest.approx(statistics.mean(p[name] for p in confirmed))
             assert study["sd"][name][i] == pytest.approx(statistics.stdev(p[name] for p in confirmed))
@@ -63,7 +63,7 @@ def test_the_gait_against_slope_is_each_slopes_recommended_point_and_the_context
     assert context["slope_deg"] == [r.slope_deg for r in recommendations]
     for name in ("A_K", "A_B", "T"):
         assert context["params"][name] == [r.params[name] for r in recommendations]
-    assert context["confirmed_speed_cm_s"] == [r.confirmation.mean_speed_cm_s for r in recommendations]
+    assert context["confirmed_speed_cm_s"] == [r.confirmation.measurement.mean_speed_cm_s for r in recommendations]
     page = (out / "report.md").read_text()
     assert "## Recommended gait against slope" in page and "Contextual run 1" in page
 

@@ -2,7 +2,9 @@
 
 ``tests/fixtures/f6b5592/`` holds what the code at commit f6b5592 wrote: an optimization
 killed by SIGKILL during its first GP trial (with its config and trajectories) and an
-evaluation.
+evaluation. ``tests/fixtures/2ae6ba3/`` holds what the code at 2ae6ba3 wrote, the last before
+a trial held its measurement instead of inheriting it: a finished optimization (K_E 3, one
+repeat, a confirmation; with its config and trajectories) and an evaluation of two runs.
 """
 
 from __future__ import annotations
@@ -15,21 +17,39 @@ import pytest
 from omegaconf import OmegaConf
 
 from allibot.record.results import (
+    RESULT_FILE,
     Baseline,
     EvaluateResult,
     OptimizationResult,
+    PointSummary,
+    RunRecommendation,
     RunStatus,
+    Trial,
     TrialStatus,
     from_json,
     load_result,
     save_result,
     to_json,
 )
+from allibot.report.study import main as report
 from tests.allibot_cli import allibot, mlflow_runs, read_record
 
 FIXTURES = Path(__file__).with_name("fixtures") / "f6b5592"
 OLD_OPTIMIZATION = json.loads((FIXTURES / "optimize_result.json").read_text())
 OLD_EVALUATION = json.loads((FIXTURES / "evaluate_result.json").read_text())
+BEFORE_COMPOSITION = Path(__file__).with_name("fixtures") / "2ae6ba3"
+
+
+def copied_run(fixtures: Path, tmp_path: Path) -> Path:
+    """The fixtures' optimization as a run directory, its config pointed at a store under ``tmp_path``."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    shutil.copy(fixtures / "optimize_result.json", run_dir / RESULT_FILE)
+    shutil.copytree(fixtures / "trajectories", run_dir / "trajectories")
+    config = OmegaConf.load(fixtures / "config.yaml")
+    config.tracking.uri = f"sqlite:///{tmp_path / 'outputs' / 'mlflow.db'}"
+    OmegaConf.save(config, run_dir / "config.yaml")
+    return run_dir
 
 
 def test_an_old_optimization_record_loads_typed():
@@ -59,12 +79,50 @@ def test_saving_keeps_every_key_the_old_record_had(tmp_path):
     assert {k: saved["best"][k] for k in OLD_OPTIMIZATION["best"]} == OLD_OPTIMIZATION["best"]
 
 
+def test_todays_optimization_saves_byte_for_byte_as_it_was_written(tmp_path):
+    written = (BEFORE_COMPOSITION / "optimize_result.json").read_text()
+    result = load_result(BEFORE_COMPOSITION / "optimize_result.json")
+    assert isinstance(result, OptimizationResult) and result.status == RunStatus.COMPLETED
+    assert isinstance(result.baseline, Baseline) and result.confirmation.status == TrialStatus.COMPLETED
+    assert [t.status for t in result.trials] == [TrialStatus.COMPLETED] * 3
+    assert result.trials[0].measurement.speeds_cm_s == json.loads(written)["trials"][0]["speeds_cm_s"]
+    save_result(tmp_path / RESULT_FILE, result)
+    assert (tmp_path / RESULT_FILE).read_text() == written
+
+
+def test_todays_evaluation_saves_as_it_was_written(tmp_path):
+    """The same object (key order is not the contract: the measured point's keys come together now)."""
+    written = json.loads((BEFORE_COMPOSITION / "evaluate_result.json").read_text())
+    result = load_result(BEFORE_COMPOSITION / "evaluate_result.json")
+    assert isinstance(result, EvaluateResult) and result.recommended_by is None
+    assert result.measurement.speeds_cm_s == written["speeds_cm_s"] and result.reached_goal == [True, True]
+    save_result(tmp_path / RESULT_FILE, result)
+    assert json.loads((tmp_path / RESULT_FILE).read_text()) == written
+
+
 def test_an_old_evaluation_loads_with_its_statuses_under_the_new_name():
     result = from_json(OLD_EVALUATION)
     assert isinstance(result, EvaluateResult)
-    assert result.episode_statuses == OLD_EVALUATION["statuses"] == ["reached", "reached"]
+    assert result.measurement.episode_statuses == OLD_EVALUATION["statuses"] == ["reached", "reached"]
     data = to_json(result)
     assert "statuses" not in data and data["episode_statuses"] == ["reached", "reached"]
+    assert from_json(data) == result
+
+
+def test_a_trial_ignores_keys_it_does_not_know_and_defaults_the_missing_ones():
+    data = {**OLD_OPTIMIZATION, "trials": [{"params": {"A_K": 20.0}, "index": 1, "status": "running", "new": 1}]}
+    (trial,) = from_json(data).trials
+    assert trial == Trial(measurement=PointSummary(params={"A_K": 20.0}), index=1)
+
+
+def test_an_evaluation_names_the_run_it_came_from_only_when_it_came_from_one():
+    """Its point has no standard error, summary reason or cost; ``from_run`` and the prediction come
+    together (a null prediction written as null)."""
+    result = from_json(OLD_EVALUATION)
+    assert not {"sem_cm_s", "reason", "seconds", "from_run", "predicted_speed_cm_s"} & set(to_json(result))
+    result.recommended_by = RunRecommendation("/runs/contextual", None)
+    data = to_json(result)
+    assert data["from_run"] == "/runs/contextual" and data["predicted_speed_cm_s"] is None
     assert from_json(data) == result
 
 
@@ -78,13 +136,7 @@ def test_statuses_are_written_as_the_plain_strings_scripts_compare(status, tmp_p
 
 def test_an_old_record_resumes_into_a_new_store(tmp_path):
     """A run killed under the old code, its folder copied to a machine with another store."""
-    run_dir = tmp_path / "run"
-    run_dir.mkdir()
-    shutil.copy(FIXTURES / "optimize_result.json", run_dir / "result.json")
-    shutil.copytree(FIXTURES / "trajectories", run_dir / "trajectories")
-    config = OmegaConf.load(FIXTURES / "config.yaml")
-    config.tracking.uri = f"sqlite:///{tmp_path / 'outputs' / 'mlflow.db'}"
-    OmegaConf.save(config, run_dir / "config.yaml")
+    run_dir = copied_run(FIXTURES, tmp_path)
     out = allibot(f"resume={run_dir}", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "is not in" in out.stderr  # says once that it tracks the record in a new MLflow run
@@ -122,3 +174,30 @@ def test_a_finished_run_moved_to_a_new_store_is_tracked_there_whole(tmp_path):
     finished = sorted(c.info.run_id for c in children if c.info.status == "FINISHED")
     tracked = [record["baseline"]["mlflow_run_id"], record["confirmation"]["mlflow_run_id"]]
     assert finished == sorted([*tracked, *(t["mlflow_run_id"] for t in record["trials"])]) and len(finished) == 4
+
+
+def test_todays_finished_run_resumes_into_a_new_store_and_is_reported(tmp_path):
+    """Resumed elsewhere, the run is tracked anew and its record keeps everything but the MLflow ids."""
+    run_dir = copied_run(BEFORE_COMPOSITION, tmp_path)
+    out = allibot(f"resume={run_dir}", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "is not in" in out.stderr
+
+    def without_ids(record: dict) -> dict:
+        measured = ("baseline", "trials", "confirmation")
+        points = [record["baseline"], *record["trials"], record["confirmation"]]
+        return {
+            **{k: v for k, v in record.items() if "mlflow_run_id" not in k and k not in measured},
+            "points": [{k: v for k, v in p.items() if k != "mlflow_run_id"} for p in points],
+        }
+
+    written = json.loads((BEFORE_COMPOSITION / "optimize_result.json").read_text())
+    record = read_record(run_dir)
+    assert without_ids(record) == without_ids(written)
+    _, children = mlflow_runs(tmp_path)
+    finished = sorted(c.info.run_id for c in children if c.info.status == "FINISHED")
+    points = [record["baseline"], *record["trials"], record["confirmation"]]
+    assert finished == sorted(p["mlflow_run_id"] for p in points) and len(finished) == 5
+    report([str(run_dir), "--out", str(tmp_path / "report"), "--no-mlflow"])
+    page = (tmp_path / "report" / "report.md").read_text()
+    assert f"{written['best']['speed_cm_s']:.2f}" in page

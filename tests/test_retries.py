@@ -70,14 +70,14 @@ def test_a_failed_seed_point_is_replaced_so_the_gp_starts_from_k_s_points(compos
         f"tracking.uri=sqlite:///{tmp_path / 'mlflow.db'}",
     )
     result = run_optimize(cfg, tmp_path / "run")
-    statuses = [(t.generator, t.status, t.params["T"] > 5.0) for t in result.trials]
+    statuses = [(t.generator, t.status, t.measurement.params["T"] > 5.0) for t in result.trials]
     assert statuses[:3] == [
         ("Sobol", TrialStatus.COMPLETED, False),
         ("Sobol", TrialStatus.FAILED, True),  # spent an evaluation ...
         ("Sobol", TrialStatus.COMPLETED, False),  # ... and was replaced by the next Sobol point
     ]
     assert statuses[3][0] == "GP" and len(result.trials) == 4
-    failed = result.trials[1]
+    failed = result.trials[1].measurement
     assert failed.mean_speed_cm_s is None and len(failed.retried_reasons) == 1 and "failed" in failed.reason
 
 

@@ -72,7 +72,7 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
         from allibot.cli.evaluate import run_evaluate
 
         try:
-            return run_evaluate(cfg, run_dir).mean_speed_cm_s
+            return run_evaluate(cfg, run_dir).measurement.mean_speed_cm_s
         except KeyboardInterrupt:
             print("allibot: interrupted: the robot was stopped; no result written", file=sys.stderr)
             sys.exit(EXIT_INTERRUPTED)

@@ -11,7 +11,14 @@ from omegaconf import DictConfig
 from allibot.core.progress import Progress, format_params, format_speed
 from allibot.env.episode import EpisodeResult
 from allibot.env.experiment import Experiment
-from allibot.record.results import CONFIG_FILE, RESULT_FILE, EvaluateResult, Header, save_result
+from allibot.record.results import (
+    CONFIG_FILE,
+    RESULT_FILE,
+    EvaluateResult,
+    Header,
+    RunRecommendation,
+    save_result,
+)
 
 
 def describe(result: EpisodeResult) -> str:
@@ -73,11 +80,15 @@ def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = Non
         point = experiment.evaluate_point(params, repeats, point=0, on_episode=report)
     finally:
         experiment.close()
-    result = EvaluateResult.of(
-        Header.from_config(cfg), point.summary(), point.reached_goal, [e.reason for e in point.episodes]
+    result = EvaluateResult(
+        header=Header.from_config(cfg),
+        measurement=point.summary(),
+        reached_goal=point.reached_goal,
+        reasons=[e.reason for e in point.episodes],
+        recommended_by=None
+        if from_run is None
+        else RunRecommendation(str(Path(str(from_run)).resolve()), predicted),
     )
-    if from_run is not None:
-        result.from_run, result.predicted_speed_cm_s = str(Path(str(from_run)).resolve()), predicted
     save_result(run_dir / RESULT_FILE, result)
     progress.log(
         f"mean speed {format_speed(point.mean_speed_cm_s)}, reached goal {sum(point.reached_goal)}/{repeats}; "

@@ -205,13 +205,14 @@ class AxLoop:
 
     def replay(self, record: OptimizationResult) -> None:
         """Rebuild the experiment from the record: same trials, same order, same indices."""
-        self.attach_baseline(record.baseline)
+        self.attach_baseline(record.baseline.measurement)
         for trial in record.trials:
-            index = self.client.attach_trial(parameters=self._ax_parameters(trial.params, trial.slope_deg))
+            point = trial.measurement
+            index = self.client.attach_trial(parameters=self._ax_parameters(point.params, trial.slope_deg))
             if trial.status == TrialStatus.ABANDONED:
-                self.abandon(index, trial.reason or "interrupted")
+                self.abandon(index, point.reason or "interrupted")
             else:
-                self.tell(index, trial, trial.generator, trial.slope_deg)
+                self.tell(index, point, trial.generator, trial.slope_deg)
             trial.index = index
         if record.trials and record.trials[-1].generator in self.strategy.nodes_by_name:
             resume_at_node(self.strategy, record.trials[-1].generator)  # where the interrupted run was
@@ -249,7 +250,7 @@ class AxLoop:
             ]
 
         measured = ([record.baseline] if record.baseline else []) + list(record.completed_trials())
-        sampled = [p.params for p in measured]
+        sampled = [p.measurement.params for p in measured]
         return [posterior_mean_maximiser(predict, self.space, s, sampled, self.seed) for s in slopes]
 
     def pareto_front(self, record: OptimizationResult) -> ParetoFront:

@@ -172,10 +172,11 @@ def _measured(result: OptimizationResult) -> list[tuple[PointSummary, str]]:
     """Each finished point with the generator that chose it (the baseline: "", as a Sobol point)."""
     points: list[tuple[PointSummary, str]] = []
     if result.baseline is not None:
-        points.append((result.baseline, ""))
-    points += [(t, t.generator) for t in result.trials if t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)]
+        points.append((result.baseline.measurement, ""))
+    finished = (TrialStatus.COMPLETED, TrialStatus.FAILED)
+    points += [(t.measurement, t.generator) for t in result.trials if t.status in finished]
     if result.confirmation is not None and result.confirmation.status == TrialStatus.COMPLETED:
-        points.append((result.confirmation, ""))
+        points.append((result.confirmation.measurement, ""))
     return points
 
 

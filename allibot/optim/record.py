@@ -61,7 +61,7 @@ class RunRecord:
         """Turn trials left ``running`` by a crash into ``abandoned``; returns them."""
         left = [t for t in self.trials if t.status == TrialStatus.RUNNING]
         for trial in left:
-            trial.status, trial.reason = TrialStatus.ABANDONED, reason
+            trial.status, trial.measurement.reason = TrialStatus.ABANDONED, reason
         return left
 
     def finished_points(self) -> list[Baseline | Trial]:
@@ -78,21 +78,26 @@ class RunRecord:
         slope_deg: float | None = None,
     ) -> Trial:
         """``slope_deg``: with a context, the slope the trial runs at (in the record before its first run)."""
-        trial = Trial(params=params, index=index, generator=generator, mlflow_run_id=run_id, slope_deg=slope_deg)
+        trial = Trial(
+            measurement=PointSummary(params=params),
+            index=index,
+            generator=generator,
+            mlflow_run_id=run_id,
+            slope_deg=slope_deg,
+        )
         self.trials.append(trial)
         self.save()
         return trial
 
     def finish_trial(self, trial: Trial, point: PointSummary) -> None:
-        for name, value in vars(point).items():
-            setattr(trial, name, value)
+        trial.measurement = point
         trial.status = TrialStatus.COMPLETED if point.mean_speed_cm_s is not None else TrialStatus.FAILED
         self._update_best()
         self.save()
 
     def set_baseline(self, point: PointSummary, run_id: str | None) -> Baseline:
         status = TrialStatus.COMPLETED if point.mean_speed_cm_s is not None else TrialStatus.FAILED
-        self.result.baseline = Baseline(**vars(point), status=status, mlflow_run_id=run_id)
+        self.result.baseline = Baseline(measurement=point, status=status, mlflow_run_id=run_id)
         self._update_best()
         self.save()
         return self.result.baseline
@@ -110,14 +115,15 @@ class RunRecord:
         if not done:
             return
         # Reaching the goal first: a fast point that times out is not better than one that arrives.
-        best = max(done, key=lambda t: (reach_tier(t), t.mean_speed_cm_s))
+        best = max(done, key=lambda t: (reach_tier(t.measurement), t.measurement.mean_speed_cm_s))
+        point = best.measurement
         self.result.best = Best(
-            best.index, best.params, best.mean_speed_cm_s, best.sem_cm_s, best.reached, best.runs
+            best.index, point.params, point.mean_speed_cm_s, point.sem_cm_s, point.reached, point.runs
         )
         baseline = self.result.baseline
         speed = baseline.speed_cm_s if baseline else None
-        self.result.improvement_factor = best.mean_speed_cm_s / speed if speed else None
-        self.result.improvement_note = improvement_note(baseline, best) if speed else ""
+        self.result.improvement_factor = point.mean_speed_cm_s / speed if speed else None
+        self.result.improvement_note = improvement_note(baseline.measurement, point) if speed else ""
 
 
 def reach_tier(point: PointSummary) -> int:

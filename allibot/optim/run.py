@@ -218,11 +218,11 @@ class Optimization:
             return
         for trial in abandoned:
             if trial.mlflow_run_id:
-                self.tracker.kill_child(trial.mlflow_run_id, trial.reason)
+                self.tracker.kill_child(trial.mlflow_run_id, trial.measurement.reason)
         # A kill between saving the record and closing the MLflow run leaves that run open.
         for point in self.record.finished_points():
             if point.mlflow_run_id and self.tracker.run_status(point.mlflow_run_id) == "RUNNING":
-                self.tracker.finish_child(point.mlflow_run_id, point, point.status)
+                self.tracker.finish_child(point.mlflow_run_id, point.measurement, point.status)
         pending = self.result.baseline_mlflow_run_id
         if self.result.baseline is None and pending:
             self.tracker.kill_child(pending, "interrupted; baseline run again after resume")
@@ -252,7 +252,7 @@ class Optimization:
         summary = point.summary()
         self.ax.attach_baseline(summary)
         baseline = self.record.set_baseline(summary, run_id)
-        self.tracker.finish_child(run_id, baseline, baseline.status)
+        self.tracker.finish_child(run_id, summary, baseline.status)
         self._save_trajectories("baseline", point)
         self._current = None
         self.progress.log(f"baseline {format_params(params)}: {format_speed(baseline.speed_cm_s)}")
@@ -287,7 +287,7 @@ class Optimization:
         summary = point.summary()
         self.ax.tell(index, summary, node, slope)
         self.record.finish_trial(trial, summary)
-        self.tracker.finish_child(run_id, trial, trial.status)
+        self.tracker.finish_child(run_id, summary, trial.status)
         self._save_trajectories(f"trial-{index:03d}", point)
         self._current = None
         best = self.result.best
@@ -327,18 +327,19 @@ class Optimization:
         source, tuned = recommended
         params = self.experiment.params_with(tuned)
         run_id = self.tracker.start_child("confirmation", params, {"trial": "confirmation", "source": source})
-        result.confirmation = Confirmation(params=params, source=source, mlflow_run_id=run_id)
+        result.confirmation = Confirmation(
+            measurement=PointSummary(params=params), source=source, mlflow_run_id=run_id
+        )
         self.record.save()
         self._current = (None, run_id)
         self._doing = "confirming the recommended point"
         self.progress.update(f"confirming {format_params(tuned)} ({source}), {repeats} run(s) ...")
         point = self._measure(f"confirmation ({source})", tuned, params, repeats, point=CONFIRMATION_POINT)
         summary = point.summary()
-        for name, value in vars(summary).items():
-            setattr(result.confirmation, name, value)
+        result.confirmation.measurement = summary
         result.confirmation.status = TrialStatus.FAILED if point.failed else TrialStatus.COMPLETED
         self.record.save()
-        self.tracker.finish_child(run_id, result.confirmation, result.confirmation.status)
+        self.tracker.finish_child(run_id, summary, result.confirmation.status)
         self._save_trajectories("confirmation", point)
         self._current = None
         self.progress.log(
@@ -369,7 +370,9 @@ class Optimization:
                 with_slope(params, slope),
                 {"trial": "confirmation", "source": "context", "slope_deg": f"{slope:g}"},
             )
-            confirmation = Confirmation(params=params, source="context", mlflow_run_id=run_id)
+            confirmation = Confirmation(
+                measurement=PointSummary(params=params), source="context", mlflow_run_id=run_id
+            )
             recommendation.confirmation = confirmation
             self.record.save()
             self._current = (None, run_id)
@@ -379,11 +382,10 @@ class Optimization:
             # Seeds distinct from every trial's and from each other slope's confirmation.
             point = self._measure(label, tuned, params, repeats, point=CONFIRMATION_POINT + k, slope_deg=slope)
             summary = point.summary()
-            for name, value in vars(summary).items():
-                setattr(confirmation, name, value)
+            confirmation.measurement = summary
             confirmation.status = TrialStatus.FAILED if point.failed else TrialStatus.COMPLETED
             self.record.save()
-            self.tracker.finish_child(run_id, confirmation, confirmation.status)
+            self.tracker.finish_child(run_id, summary, confirmation.status)
             self._save_trajectories(f"confirmation_slope{slope:+g}", point)
             self._current = None
             self.progress.log(
@@ -484,11 +486,11 @@ class Optimization:
             f"best observed{at} {format_speed(best.speed_cm_s if best else None)}"
             + (f" ({reached(best)} reached) at {format_params(self.ax.tuned(best.params))}" if best else "")
             + (f"; model's best {format_params(model.params)}" if model else "")
-            + (f"; confirmed {format_speed(confirmation.mean_speed_cm_s)}" if confirmation else "")
+            + (f"; confirmed {format_speed(confirmation.measurement.mean_speed_cm_s)}" if confirmation else "")
             + (f" ({confirmation.source})" if confirmation and result.pareto_front else "")
             + (f"; {describe_front(result.pareto_front)}" if result.pareto_front else "")
             + f"; baseline {format_speed(baseline)}"
-            + (f" ({reached(result.baseline)} reached)" if result.baseline else "")
+            + (f" ({reached(result.baseline.measurement)} reached)" if result.baseline else "")
             + (f"; improvement {factor:.2f}x" if factor else "")
             + (f" ({result.improvement_note})" if result.improvement_note else "")
             + (f"; prior: {describe_prior(result.prior)}" if result.prior else "")
@@ -508,7 +510,7 @@ class Optimization:
         """
         trial, run_id = self._current or (None, None)
         if trial is not None:
-            trial.status, trial.reason = TrialStatus.ABANDONED, reason
+            trial.status, trial.measurement.reason = TrialStatus.ABANDONED, reason
         self.record.set_status(status)
         steps: list[Callable[[], object]] = []
         if trial is not None:
@@ -551,12 +553,13 @@ def describe_recommendation(recommendation: ContextRecommendation) -> str:
     """``slope +2 deg: A_K=30, A_B=24.1, T=3.12 predicted 6.10 cm/s; confirmed 6.02 cm/s ± 0.01 (3/3 reached)``."""
     confirmation = recommendation.confirmation
     done = confirmation is not None and confirmation.status != TrialStatus.RUNNING
+    measured = confirmation.measurement if done else None
     return (
         f"slope {recommendation.slope_deg:+g} deg: {format_params(recommendation.params)} predicted "
         f"{format_speed(recommendation.predicted_speed_cm_s)}"
-        + (f"; confirmed {format_speed(confirmation.mean_speed_cm_s)}" if done else "")
-        + (f" ± {confirmation.sem_cm_s:.2f}" if done and confirmation.sem_cm_s is not None else "")
-        + (f" ({reached(confirmation)} reached)" if done else "")
+        + (f"; confirmed {format_speed(measured.mean_speed_cm_s)}" if measured else "")
+        + (f" ± {measured.sem_cm_s:.2f}" if measured and measured.sem_cm_s is not None else "")
+        + (f" ({reached(measured)} reached)" if measured else "")
     )
 
 

@@ -2,8 +2,10 @@
 
 One dataclass per thing the file holds (a measured point, a trial, the baseline, the
 best, an optimization, an evaluation), enums for the statuses, and one serializer and
-loader. Every reader and writer goes through these; the JSON keys are the ones users,
-scripts and the report already read, so a record written by earlier versions loads.
+loader (``allibot.record.codec``, driven by the dataclasses). A trial, the baseline, a
+confirmation and an evaluation each hold their measured point, whose keys the JSON writes
+beside their own. Every reader and writer goes through these; the JSON keys are the ones
+users, scripts and the report already read, so a record written by earlier versions loads.
 Writes are crash-safe: temporary file, fsync, rename.
 """
 
@@ -12,12 +14,14 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from omegaconf import DictConfig
+
+from allibot.record.codec import decode, encode, flattened, omitted_when_null
 
 RESULT_FILE = "result.json"
 # The generators a trial may name (Trial.generator); the optimizer's nodes carry these names.
@@ -76,7 +80,7 @@ class EnergyMeasurement:
 
 @dataclass
 class PointSummary(EnergyMeasurement):
-    """The runs of one parameter point, as measured."""
+    """The runs of one parameter point, as measured; before its first run, only the point."""
 
     params: dict[str, float]
     speeds_cm_s: list[float | None] = field(default_factory=list)
@@ -84,6 +88,7 @@ class PointSummary(EnergyMeasurement):
     sem_cm_s: float | None = None
     travel_times_s: list[float] = field(default_factory=list)
     episode_statuses: list[str] = field(default_factory=list)
+    # Why runs ended short of the goal; for an abandoned trial, why it was cut.
     reason: str = ""
     retried_reasons: list[str] = field(default_factory=list)  # failed runs that were run again
     seconds: float | None = None  # wall time spent measuring the point, retries included (its cost)
@@ -97,30 +102,36 @@ class PointSummary(EnergyMeasurement):
     def runs(self) -> int:
         return len(self.episode_statuses)
 
-    def measured(self) -> PointSummary:
-        """Only the measurement (what a trial or the baseline adds around it stripped)."""
-        return PointSummary(**{f.name: getattr(self, f.name) for f in fields(PointSummary)})
 
+@dataclass(kw_only=True)
+class Trial:
+    """One point the optimizer chose. Until it is measured, ``measurement`` holds only the tuned
+    parameters asked for; once measured, the full set and its runs."""
 
-@dataclass
-class Trial(PointSummary):
+    measurement: PointSummary = flattened()
     index: int = -1  # the Ax trial index; also names the trial's trajectory file
     status: TrialStatus = TrialStatus.RUNNING
     generator: str = ""  # Sobol | GP | Random
     mlflow_run_id: str | None = None
     # optimizer.context=slope: the slope this trial ran at (chosen by the schedule, not by Ax);
-    # left out of the JSON without a context (``OMITTED_WHEN_NULL``).
-    slope_deg: float | None = None
+    # left out of the JSON without a context.
+    slope_deg: float | None = omitted_when_null()
 
 
-@dataclass
-class Baseline(PointSummary):
+@dataclass(kw_only=True)
+class Baseline:
+    """The hand-tuned ``gait.params``, measured before the trials."""
+
+    ALSO_WRITTEN: ClassVar[tuple[str, ...]] = ("speed_cm_s",)
+
+    measurement: PointSummary = flattened()
     status: TrialStatus = TrialStatus.COMPLETED
     mlflow_run_id: str | None = None
 
     @property
     def speed_cm_s(self) -> float | None:
-        return self.mean_speed_cm_s
+        """The contract's name for the baseline's mean speed."""
+        return self.measurement.mean_speed_cm_s
 
 
 @dataclass
@@ -187,11 +198,13 @@ class ParetoFront:
         return extent
 
 
-@dataclass
-class Confirmation(PointSummary):
+@dataclass(kw_only=True)
+class Confirmation:
     """Fresh runs at the recommended point (``best_model``, else ``best``; with two objectives the
-    front's fastest point) after the budget."""
+    front's fastest point) after the budget. Until they are run, ``measurement`` holds only the
+    point's parameters."""
 
+    measurement: PointSummary = flattened()
     status: TrialStatus = TrialStatus.RUNNING
     source: str = "best_model"  # best_model | best | front
     mlflow_run_id: str | None = None
@@ -251,7 +264,7 @@ class Prior:
 
 @dataclass
 class OptimizationResult:
-    header: Header
+    header: Header = flattened()
     status: RunStatus = RunStatus.RUNNING
     optimizer: dict[str, Any] = field(default_factory=dict)  # the resolved optimizer settings
     search_space: dict[str, list[float]] = field(default_factory=dict)
@@ -266,16 +279,20 @@ class OptimizationResult:
     confirmation: Confirmation | None = None
     prior: Prior | None = None  # optimizer.prior: the earlier runs that informed the GP
     pareto_front: ParetoFront | None = None  # two objectives: the front, once the budget is spent
-    context: ContextResult | None = None  # optimizer.context: left out of the JSON without one
+    context: ContextResult | None = omitted_when_null()  # optimizer.context
 
     def point(self, index: int) -> PointSummary | None:
-        """The measured point with Ax trial ``index``: the baseline (0) or a trial."""
+        """The measurement of Ax trial ``index``: the baseline's (0) or a trial's."""
         if index == 0:
-            return self.baseline
-        return next((t for t in self.trials if t.index == index), None)
+            return self.baseline.measurement if self.baseline else None
+        return next((t.measurement for t in self.trials if t.index == index), None)
 
     def completed_trials(self) -> list[Trial]:
-        return [t for t in self.trials if t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None]
+        return [
+            t
+            for t in self.trials
+            if t.status == TrialStatus.COMPLETED and t.measurement.mean_speed_cm_s is not None
+        ]
 
     def best_so_far(self) -> list[float | None]:
         """Best completed mean speed after each trial, in trial order (None before the first); with a
@@ -283,35 +300,30 @@ class OptimizationResult:
         best, out = None, []
         for t in self.trials:
             here = t.slope_deg is None or t.slope_deg == self.header.slope_deg
-            if here and t.status == TrialStatus.COMPLETED and t.mean_speed_cm_s is not None:
-                best = t.mean_speed_cm_s if best is None else max(best, t.mean_speed_cm_s)
+            speed = t.measurement.mean_speed_cm_s
+            if here and t.status == TrialStatus.COMPLETED and speed is not None:
+                best = speed if best is None else max(best, speed)
             out.append(best)
         return out
 
 
 @dataclass
-class EvaluateResult(EnergyMeasurement):
-    header: Header
-    params: dict[str, float]
-    speeds_cm_s: list[float | None]
-    mean_speed_cm_s: float | None
-    travel_times_s: list[float]
-    reached_goal: list[bool]
-    episode_statuses: list[str]
-    reasons: list[str]
-    retried_reasons: list[str] = field(default_factory=list)  # failed runs that were run again
-    # evaluate.from_run: the contextual run whose model recommended params at this slope, and what it
-    # predicted there; both left out of the JSON otherwise (``OMITTED_WHEN_NULL``).
-    from_run: str | None = None
-    predicted_speed_cm_s: float | None = None
+class RunRecommendation:
+    """``evaluate.from_run``: the contextual run whose model recommended the evaluated gait at this
+    slope, and what it predicted there."""
 
-    @classmethod
-    def of(
-        cls, header: Header, point: PointSummary, reached_goal: list[bool], reasons: list[str]
-    ) -> EvaluateResult:
-        """The evaluation of one point: its measurement and, per run, whether it arrived and why not."""
-        measured = {f.name: getattr(point, f.name) for f in fields(PointSummary) if f.name in _field_names(cls)}
-        return cls(header=header, reached_goal=reached_goal, reasons=reasons, **measured)
+    from_run: str  # the run's directory, absolute
+    predicted_speed_cm_s: float | None
+
+
+@dataclass(kw_only=True)
+class EvaluateResult:
+    header: Header = flattened()
+    # An evaluation's record has no standard error, summary reason or cost: it has per-run reasons.
+    measurement: PointSummary = flattened(leaving_out=("sem_cm_s", "reason", "seconds"))
+    reached_goal: list[bool]
+    reasons: list[str]
+    recommended_by: RunRecommendation | None = flattened(default=None)
 
 
 def reached_fraction(point: PointSummary | Best) -> float | None:
@@ -323,95 +335,18 @@ Result = OptimizationResult | EvaluateResult
 _LEGACY_KEYS = {"statuses": "episode_statuses"}  # evaluate's spelling before the record was typed
 
 
-# Keys only a contextual run (or an evaluation of one) writes: null, they are left out, so every
-# other record is byte for byte what it was before contexts existed.
-OMITTED_WHEN_NULL = ("context", "slope_deg", "from_run", "predicted_speed_cm_s")
-
-
-def _without_null_context(data: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in data.items() if not (k in OMITTED_WHEN_NULL and v is None)}
-
-
 def to_json(result: Result) -> dict[str, Any]:
-    data = asdict(result)
-    header = data.pop("header")
-    if isinstance(result, OptimizationResult):
-        data["trials"] = [_without_null_context(t) for t in data["trials"]]
-        data = _without_null_context(data)
-    elif result.from_run is None:
-        data = _without_null_context(data)
-    return {**header, **data}
-
-
-def _field_names(cls: type) -> set[str]:
-    return {f.name for f in fields(cls)}
-
-
-def _build(cls: type, data: dict[str, Any]) -> Any:
-    """A dataclass from its JSON dict: unknown keys ignored, missing ones defaulted."""
-    names = _field_names(cls)
-    return cls(**{k: v for k, v in data.items() if k in names})
+    return encode(result)
 
 
 def from_json(data: dict[str, Any]) -> Result:
+    """The record a ``result.json`` object holds, by its ``mode``."""
     data = {_LEGACY_KEYS.get(k, k): v for k, v in data.items()}
-    header = _build(Header, data)
-    body = {k: v for k, v in data.items() if k not in {f.name for f in fields(Header)}}
-    if header.mode == "evaluate":
-        return _build(EvaluateResult, {**body, "header": header})
-    trials = [_build(Trial, {**t, "status": TrialStatus(t["status"])}) for t in body.get("trials", [])]
-    baseline = body.get("baseline")
-    if baseline is not None:
-        baseline = _build(Baseline, {**baseline, "status": TrialStatus(baseline.get("status", "completed"))})
-    best = _build(Best, body["best"]) if body.get("best") else None
-    best_model = _build(ModelBest, body["best_model"]) if body.get("best_model") else None
-    confirmation = _confirmation(body.get("confirmation"))
-    prior = body.get("prior")
-    if prior is not None:
-        prior = _build(Prior, {**prior, "sources": [_build(PriorSource, s) for s in prior.get("sources", [])]})
-    context = body.get("context")
-    if context is not None:
-        recommendations = [
-            _build(ContextRecommendation, {**r, "confirmation": _confirmation(r.get("confirmation"))})
-            for r in context.get("recommendations", [])
-        ]
-        context = _build(ContextResult, {**context, "recommendations": recommendations})
-    front = body.get("pareto_front")
-    if front is not None:
-        front = _build(ParetoFront, {**front, "points": [_build(FrontPoint, p) for p in front.get("points", [])]})
-    return _build(
-        OptimizationResult,
-        {
-            **body,
-            "header": header,
-            "status": RunStatus(body.get("status", RunStatus.RUNNING)),
-            "trials": trials,
-            "baseline": baseline,
-            "best": best,
-            "best_model": best_model,
-            "confirmation": confirmation,
-            "prior": prior,
-            "pareto_front": front,
-            "context": context,
-        },
-    )
-
-
-def _confirmation(data: dict[str, Any] | None) -> Confirmation | None:
-    if data is None:
-        return None
-    return _build(Confirmation, {**data, "status": TrialStatus(data["status"])})
-
-
-def _with_speed(data: dict[str, Any]) -> dict[str, Any]:
-    """The baseline also says ``speed_cm_s`` (the contract's name for its mean)."""
-    if data.get("baseline") is not None:
-        data["baseline"]["speed_cm_s"] = data["baseline"]["mean_speed_cm_s"]
-    return data
+    return decode(EvaluateResult if data.get("mode") == "evaluate" else OptimizationResult, data)
 
 
 def save_result(path: Path, result: Result) -> None:
-    write_json_atomic(path, _with_speed(to_json(result)))
+    write_json_atomic(path, to_json(result))
 
 
 def load_result(path: Path) -> Result:

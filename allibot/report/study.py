@@ -59,7 +59,7 @@ class Tracked:
     @property
     def confirmed_speed(self) -> float | None:
         confirmation = self.result.confirmation
-        return confirmation.mean_speed_cm_s if confirmation else None
+        return confirmation.measurement.mean_speed_cm_s if confirmation else None
 
     @property
     def baseline_speed(self) -> float | None:
@@ -72,7 +72,7 @@ class Tracked:
 
     @property
     def baseline_cost_of_transport(self) -> float | None:
-        return self.result.baseline.mean_cost_of_transport if self.result.baseline else None
+        return self.result.baseline.measurement.mean_cost_of_transport if self.result.baseline else None
 
     @property
     def best_cost_of_transport(self) -> float | None:
@@ -269,8 +269,8 @@ def response_slices(results: list[Tracked], out: Path) -> list[str] | None:
     from gpytorch.mlls import ExactMarginalLogLikelihood
 
     bounds = torch.tensor([run.result.search_space[n] for n in names], dtype=torch.float64).T
-    x = torch.tensor([[t.params[n] for n in names] for t in done], dtype=torch.float64)
-    y = torch.tensor([[t.mean_speed_cm_s] for t in done], dtype=torch.float64)
+    x = torch.tensor([[t.measurement.params[n] for n in names] for t in done], dtype=torch.float64)
+    y = torch.tensor([[t.measurement.mean_speed_cm_s] for t in done], dtype=torch.float64)
     model = SingleTaskGP(
         x, y, input_transform=Normalize(len(names), bounds=bounds), outcome_transform=Standardize(1)
     )
@@ -374,7 +374,7 @@ def recommended_params(r: Tracked) -> dict[str, float] | None:
     result = r.result
     names = list(result.search_space)
     for params in (
-        result.confirmation.params if result.confirmation else None,
+        result.confirmation.measurement.params if result.confirmation else None,
         result.best_model.params if result.best_model else None,
         result.best.params if result.best else None,
     ):
@@ -423,7 +423,7 @@ def gait_vs_slope(results: list[Tracked], out: Path) -> list[str] | None:
                 "params": {n: [c.params[n] for c in recommendations] for n in names},
                 "predicted_speed_cm_s": [c.predicted_speed_cm_s for c in recommendations],
                 "confirmed_speed_cm_s": [
-                    c.confirmation.mean_speed_cm_s if c.confirmation else None for c in recommendations
+                    c.confirmation.measurement.mean_speed_cm_s if c.confirmation else None for c in recommendations
                 ],
             }
         )

@@ -72,18 +72,19 @@ def _from_record(path: Path) -> tuple[list[Measurement], str | None]:
     h = result.header
     where = {"terrain": h.terrain, "slope_deg": h.slope_deg, "gait": h.gait}
     if isinstance(result, EvaluateResult):
-        if result.mean_speed_cm_s is None:
+        measured = result.measurement
+        if measured.mean_speed_cm_s is None:
             return [], None
-        runs = sum(s is not None for s in result.speeds_cm_s)
-        point = Measurement(dict(result.params), result.mean_speed_cm_s, runs=runs, source="evaluate", **where)
+        runs = sum(s is not None for s in measured.speeds_cm_s)
+        point = Measurement(dict(measured.params), measured.mean_speed_cm_s, runs=runs, source="evaluate", **where)
         return [point], None
     assert isinstance(result, OptimizationResult)
     named: list[tuple[str, PointSummary]] = []
     if result.baseline is not None:
-        named.append(("baseline", result.baseline))
-    named += [(f"trial {t.index}", t) for t in result.trials if t.status == TrialStatus.COMPLETED]
+        named.append(("baseline", result.baseline.measurement))
+    named += [(f"trial {t.index}", t.measurement) for t in result.trials if t.status == TrialStatus.COMPLETED]
     if result.confirmation is not None and result.confirmation.status == TrialStatus.COMPLETED:
-        named.append(("confirmation", result.confirmation))
+        named.append(("confirmation", result.confirmation.measurement))
     points = [
         Measurement(dict(p.params), p.mean_speed_cm_s, runs=p.runs, source=name, **where)
         for name, p in named

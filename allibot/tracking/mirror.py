@@ -54,20 +54,22 @@ def parent_summary(result: OptimizationResult) -> dict[str, float | None]:
     """The parent run's closing metrics (docs/results.md)."""
     best, baseline, confirmation, model = result.best, result.baseline, result.confirmation, result.best_model
     best_point = result.point(best.index) if best else None
+    baseline_point = baseline.measurement if baseline else None
+    confirmed = confirmation.measurement if confirmation else None
     return {
         "best_speed_cm_s": best.speed_cm_s if best else None,
         "best_reached_goal_fraction": reached_fraction(best) if best else None,
         "baseline_speed_cm_s": baseline.speed_cm_s if baseline else None,
-        "baseline_reached_goal_fraction": reached_fraction(baseline) if baseline else None,
+        "baseline_reached_goal_fraction": reached_fraction(baseline_point) if baseline_point else None,
         "improvement_factor": result.improvement_factor,
         "completed_trials": float(sum(t.status == TrialStatus.COMPLETED for t in result.trials)),
         "best_model_predicted_speed_cm_s": model.predicted_speed_cm_s if model else None,
-        "confirmed_speed_cm_s": confirmation.mean_speed_cm_s if confirmation else None,
-        "confirmed_sem_cm_s": confirmation.sem_cm_s if confirmation else None,
+        "confirmed_speed_cm_s": confirmed.mean_speed_cm_s if confirmed else None,
+        "confirmed_sem_cm_s": confirmed.sem_cm_s if confirmed else None,
         "prior_weight": result.prior.weight if result.prior else None,
-        "baseline_cost_of_transport": baseline.mean_cost_of_transport if baseline else None,
+        "baseline_cost_of_transport": baseline_point.mean_cost_of_transport if baseline_point else None,
         "best_cost_of_transport": best_point.mean_cost_of_transport if best_point else None,
-        "confirmed_cost_of_transport": confirmation.mean_cost_of_transport if confirmation else None,
+        "confirmed_cost_of_transport": confirmed.mean_cost_of_transport if confirmed else None,
         **(result.pareto_front.extent() if result.pareto_front else {}),
         **context_summary(result),
     }
@@ -84,9 +86,10 @@ def context_summary(result: OptimizationResult) -> dict[str, float | None]:
     for recommendation in result.context.recommendations if result.context else []:
         slope, confirmation = recommendation.slope_deg, recommendation.confirmation
         done = confirmation is not None and confirmation.status in FINISHED
+        confirmed = confirmation.measurement if done else None
         out[context_metric(slope, "predicted_speed_cm_s")] = recommendation.predicted_speed_cm_s
-        out[context_metric(slope, "confirmed_speed_cm_s")] = confirmation.mean_speed_cm_s if done else None
-        out[context_metric(slope, "confirmed_sem_cm_s")] = confirmation.sem_cm_s if done else None
+        out[context_metric(slope, "confirmed_speed_cm_s")] = confirmed.mean_speed_cm_s if confirmed else None
+        out[context_metric(slope, "confirmed_sem_cm_s")] = confirmed.sem_cm_s if confirmed else None
         for name, value in recommendation.params.items():
             out[context_metric(slope, name)] = value
     return out
@@ -217,12 +220,12 @@ class RecordMirror:
                     self._create_child(point)
                     report.created += 1
                 elif runs[run_id] == "RUNNING":
-                    tracker.finish_child(run_id, point.record, point.record.status)
+                    tracker.finish_child(run_id, point.record.measurement, point.record.status)
                     report.closed += 1
                 referenced.add(point.record.mlflow_run_id)
             for trial in result.trials:
                 if trial.status == TrialStatus.ABANDONED and runs.get(trial.mlflow_run_id) == "RUNNING":
-                    tracker.kill_child(trial.mlflow_run_id, trial.reason)
+                    tracker.kill_child(trial.mlflow_run_id, trial.measurement.reason)
                     referenced.add(trial.mlflow_run_id)
                     report.closed += 1
             if not live:
@@ -250,14 +253,14 @@ class RecordMirror:
 
     def _create_child(self, point: Point) -> None:
         record = point.record
-        params = self.params_with(record.params)
+        params = self.params_with(record.measurement.params)
         if point.slope_deg is not None:
             params["slope_deg"] = point.slope_deg
         record.mlflow_run_id = self.tracker.start_child(point.name, params, point.tags)
         if isinstance(record, Baseline):
             self.result.baseline_mlflow_run_id = record.mlflow_run_id
         self.save()  # before closing it: a sync cut off here finds the run open and closes it
-        self.tracker.finish_child(record.mlflow_run_id, record, record.status)
+        self.tracker.finish_child(record.mlflow_run_id, record.measurement, record.status)
 
     def _sync_progress(self) -> None:
         """``best_so_far_cm_s`` at the evaluations the store has no step for."""

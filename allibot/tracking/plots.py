@@ -35,7 +35,7 @@ def convergence_plot(
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
     xs = np.arange(1, len(trials) + 1)
-    means = [t.mean_speed_cm_s if t.mean_speed_cm_s is not None else np.nan for t in trials]
+    means = [np.nan if (m := t.measurement.mean_speed_cm_s) is None else m for t in trials]
     ax.plot(xs, means, "o", color="tab:blue", label="trial mean speed")
     ax.step(
         xs,
@@ -56,15 +56,16 @@ def pareto_plot(result: OptimizationResult, path: Path) -> Path:
     predictions at its points (± one standard error)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
-    measured = [t for t in result.completed_trials() if t.mean_cost_of_transport is not None]
+    trials = (t.measurement for t in result.completed_trials())
+    measured = [p for p in trials if p.mean_cost_of_transport is not None]
     ax.plot(
-        [t.mean_speed_cm_s for t in measured],
-        [t.mean_cost_of_transport for t in measured],
+        [p.mean_speed_cm_s for p in measured],
+        [p.mean_cost_of_transport for p in measured],
         "o",
         color="0.6",
         label="trials (measured)",
     )
-    baseline = result.baseline
+    baseline = result.baseline.measurement if result.baseline else None
     if baseline is not None and baseline.mean_cost_of_transport is not None:
         speed, cost = baseline.mean_speed_cm_s, baseline.mean_cost_of_transport
         ax.plot(speed, cost, "*", ms=11, color="tab:red", label="baseline")

@@ -83,7 +83,7 @@ class SweepCallback(Callback):
             overrides = path.parent / ".hydra" / "overrides.yaml"
             label = " ".join(OmegaConf.load(overrides)) if overrides.exists() else path.parent.name
             if isinstance(result, EvaluateResult):
-                rows.append(f"  {label}: {format_speed(result.mean_speed_cm_s)}")
+                rows.append(f"  {label}: {format_speed(result.measurement.mean_speed_cm_s)}")
                 continue
             factor = result.improvement_factor
             rows.append(
