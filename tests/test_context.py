@@ -107,14 +107,17 @@ def test_the_incumbent_is_taken_at_the_trials_slope():
 
 def test_a_contextual_record_round_trips_and_a_plain_one_has_no_context_keys(tmp_path):
     header = Header("optimize", "mujoco", "rough", 0.0, "trot", 0)
-    point = PointSummary(params={"A_K": 20.0})
-    plain = OptimizationResult(header, trials=[Trial(measurement=point, index=1, status=TrialStatus.COMPLETED)])
+
+    def point() -> PointSummary:
+        return PointSummary(params={"A_K": 20.0})
+
+    plain = OptimizationResult(header, trials=[Trial(measurement=point(), index=1, status=TrialStatus.COMPLETED)])
     save_result(tmp_path / "plain.json", plain)
     text = (tmp_path / "plain.json").read_text()
     assert '"context"' not in text and text.count('"slope_deg"') == 1  # the header's alone
     contextual = OptimizationResult(
         header,
-        trials=[Trial(measurement=point, index=1, status=TrialStatus.COMPLETED, slope_deg=-2.0)],
+        trials=[Trial(measurement=point(), index=1, status=TrialStatus.COMPLETED, slope_deg=-2.0)],
         context=ContextResult(
             "slope", [-5.0, 5.0], [-2.0, 2.0], [ContextRecommendation(2.0, {"A_K": 21.0}, 6.0, 0.1)]
         ),

@@ -80,14 +80,9 @@ def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = Non
         point = experiment.evaluate_point(params, repeats, point=0, on_episode=report)
     finally:
         experiment.close()
-    result = EvaluateResult(
-        header=Header.from_config(cfg),
-        measurement=point.summary(),
-        reached_goal=point.reached_goal,
-        reasons=[e.reason for e in point.episodes],
-        recommended_by=None
-        if from_run is None
-        else RunRecommendation(str(Path(str(from_run)).resolve()), predicted),
+    source = None if from_run is None else RunRecommendation(str(Path(str(from_run)).resolve()), predicted)
+    result = EvaluateResult.of(
+        Header.from_config(cfg), point.summary(), point.reached_goal, [e.reason for e in point.episodes], source
     )
     save_result(run_dir / RESULT_FILE, result)
     progress.log(

@@ -60,7 +60,7 @@ def encode(value: Any) -> Any:
         return value.value
     if isinstance(value, Mapping):
         return {k: encode(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
+    if isinstance(value, list):
         return [encode(v) for v in value]
     return value
 
@@ -69,7 +69,7 @@ def decode(cls: type[T], data: Mapping[str, Any]) -> T:
     """An instance of the dataclass ``cls`` from its JSON object (see the module's docstring)."""
     hints = get_type_hints(cls)
     values = {}
-    for f in fields(cls):  # type: ignore[arg-type]
+    for f in fields(cls):
         hint = hints[f.name]
         if _FLATTENED in f.metadata:
             inner = _without_none(hint)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from enum import StrEnum
 from pathlib import Path
 from typing import Any, ClassVar
@@ -316,14 +316,37 @@ class RunRecommendation:
     predicted_speed_cm_s: float | None
 
 
+# What an evaluation's record does not keep of its point: it has per-run reasons, no standard error or cost.
+_NOT_EVALUATED = ("sem_cm_s", "reason", "seconds")
+
+
 @dataclass(kw_only=True)
 class EvaluateResult:
     header: Header = flattened()
-    # An evaluation's record has no standard error, summary reason or cost: it has per-run reasons.
-    measurement: PointSummary = flattened(leaving_out=("sem_cm_s", "reason", "seconds"))
+    measurement: PointSummary = flattened(leaving_out=_NOT_EVALUATED)
     reached_goal: list[bool]
     reasons: list[str]
     recommended_by: RunRecommendation | None = flattened(default=None)
+
+    @classmethod
+    def of(
+        cls,
+        header: Header,
+        point: PointSummary,
+        reached_goal: list[bool],
+        reasons: list[str],
+        recommended_by: RunRecommendation | None = None,
+    ) -> EvaluateResult:
+        """The evaluation of ``point``, holding only what its record keeps: it equals the record
+        loaded back."""
+        unkept = {f.name: f.default for f in fields(PointSummary) if f.name in _NOT_EVALUATED}
+        return cls(
+            header=header,
+            measurement=replace(point, **unkept),
+            reached_goal=reached_goal,
+            reasons=reasons,
+            recommended_by=recommended_by,
+        )
 
 
 def reached_fraction(point: PointSummary | Best) -> float | None:
