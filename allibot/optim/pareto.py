@@ -37,15 +37,3 @@ def front_of(
         None if min_speed_cm_s is None else float(min_speed_cm_s),
         None if max_cost_of_transport is None else float(max_cost_of_transport),
     )
-
-
-def describe_front(front: ParetoFront) -> str:
-    """``front of 4 point(s): 4.40-8.10 cm/s, cost of transport 6.20-9.80`` (the model's predictions)."""
-    extent = front.extent()
-    if "front_min_speed_cm_s" not in extent:
-        return "front: no point within the bounds"
-    return (
-        f"front of {len(front.points)} point(s): {extent['front_min_speed_cm_s']:.2f}-"
-        f"{extent['front_max_speed_cm_s']:.2f} cm/s, cost of transport "
-        f"{extent['front_min_cost_of_transport']:.2f}-{extent['front_max_cost_of_transport']:.2f}"
-    )

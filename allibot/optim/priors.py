@@ -28,7 +28,6 @@ from allibot.record.results import (
     RESULT_FILE,
     OptimizationResult,
     PointSummary,
-    Prior,
     PriorSource,
     TrialStatus,
     load_result,
@@ -91,13 +90,6 @@ def prior_of(cfg: DictConfig) -> PriorPoints | None:
     opt = cfg.optimizer
     space = OmegaConf.to_container(cfg.gait.search_space, resolve=True)
     return load_prior(opt.prior, cfg.gait.name, space, cfg.tracking.uri) if opt.prior is not None else None
-
-
-def describe_prior(prior: Prior) -> str:
-    """``2 run(s) (mujoco rough +0, ...), 46 points; weight 0.83``."""
-    where = ", ".join(f"{s.backend} {s.terrain} {s.slope_deg:+g}" for s in prior.sources)
-    weight = "" if prior.weight is None else f"; weight {prior.weight:.2f}"
-    return f"{len(prior.sources)} run(s) ({where}), {prior.points} points{weight}"
 
 
 def absolute_sources(value: object) -> list[str]:

@@ -15,6 +15,7 @@ from allibot.record.results import (
     RESULT_FILE,
     Baseline,
     Best,
+    Confirmation,
     Header,
     OptimizationResult,
     PointSummary,
@@ -64,29 +65,31 @@ class RunRecord:
             trial.status, trial.reason = TrialStatus.ABANDONED, reason
         return left
 
-    def finished_points(self) -> list[Baseline | Trial]:
-        """Baseline and trials that have their result: what MLflow must show as closed."""
-        baseline = [self.result.baseline] if self.result.baseline else []
-        return baseline + [t for t in self.trials if t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)]
+    def drop_running_confirmations(self) -> list[Confirmation]:
+        """Take confirmations left ``running`` by a crash out of the record (they run again); returns them."""
+        dropped = []
+        if self.result.confirmation is not None and self.result.confirmation.status == TrialStatus.RUNNING:
+            dropped.append(self.result.confirmation)
+            self.result.confirmation = None
+        for recommendation in self.result.context.recommendations if self.result.context else []:
+            confirmation = recommendation.confirmation
+            if confirmation is not None and confirmation.status == TrialStatus.RUNNING:
+                dropped.append(confirmation)
+                recommendation.confirmation = None
+        return dropped
 
-    def begin_trial(
-        self,
-        index: int,
-        params: dict[str, float],
-        generator: str,
-        run_id: str | None,
-        slope_deg: float | None = None,
-    ) -> Trial:
-        """``slope_deg``: with a context, the slope the trial runs at (in the record before its first run)."""
-        trial = Trial(params=params, index=index, generator=generator, mlflow_run_id=run_id, slope_deg=slope_deg)
+    def begin_trial(self, index: int, params: dict[str, float], generator: str, slope_deg: float | None) -> Trial:
+        """A trial ``running`` in the record (saved by the caller, once its MLflow run is known);
+        ``slope_deg``: with a context, the slope it runs at."""
+        trial = Trial(params=params, index=index, generator=generator, slope_deg=slope_deg)
         self.trials.append(trial)
-        self.save()
         return trial
 
-    def finish_trial(self, trial: Trial, point: PointSummary) -> None:
+    def finish(self, entry: Trial | Confirmation, point: PointSummary) -> None:
+        """A trial's or confirmation's measurement: the one place a summary is copied into an entry."""
         for name, value in vars(point).items():
-            setattr(trial, name, value)
-        trial.status = TrialStatus.COMPLETED if point.mean_speed_cm_s is not None else TrialStatus.FAILED
+            setattr(entry, name, value)
+        entry.status = TrialStatus.COMPLETED if point.mean_speed_cm_s is not None else TrialStatus.FAILED
         self._update_best()
         self.save()
 

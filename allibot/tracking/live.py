@@ -19,7 +19,10 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
+from allibot.backends.base import Observation
 from allibot.core.errors import TrackingError
+from allibot.tracking import messages
+from allibot.tracking.events import EpisodeFinished, PointStarted, RunListener
 
 PAGE = Path(__file__).with_name("live.html")
 HOST = "127.0.0.1"  # the operator's own machine: nothing to bind on a network
@@ -133,3 +136,33 @@ class LivePage:
     def close(self) -> None:
         self.server.shutdown()
         self.server.server_close()
+
+
+class LiveView(RunListener):
+    """The live page as a subscriber: serves ``state`` on ``port`` and follows every tick."""
+
+    follows_ticks = True
+
+    def __init__(self, goal_xy: tuple[float, float], radius_m: float, port: int, budget: int) -> None:
+        self.state = LiveState(goal_xy, radius_m)
+        self.page = LivePage(self.state, port)
+        self.budget = budget
+
+    @property
+    def url(self) -> str:
+        return self.page.url
+
+    def point_started(self, event: PointStarted) -> None:
+        point = event.point
+        label = messages.label(point, self.budget)
+        self.state.point_started(label, point.tuned, point.repeats, event.result.best_so_far())
+
+    def tick(self, obs: Observation) -> None:
+        self.state.tick(obs.time, obs.red_xy, obs.green_xy)
+
+    def episode_finished(self, event: EpisodeFinished) -> None:
+        if event.speed_cm_s is None:
+            self.state.fault(messages.fault(event.point, self.budget, event.run, event.reason))
+
+    def close(self) -> None:
+        self.page.close()

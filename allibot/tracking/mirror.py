@@ -28,6 +28,7 @@ from allibot.record.results import (
     TrialStatus,
     reached_fraction,
 )
+from allibot.tracking.events import Kind
 from allibot.tracking.mlflow_tracker import MlflowTracker
 
 ARTIFACT_SUFFIXES = (".json", ".yaml", ".png")  # the record, its config, the Ax experiment, the figures
@@ -104,8 +105,22 @@ class SyncReport:
         return f"created {self.created} run(s), closed {self.closed}"
 
 
+def child_run(
+    kind: Kind, slope_deg: float | None, number: int = 0, index: int = 0, generator: str = "", source: str = ""
+) -> tuple[str, dict[str, str]]:
+    """A point's child-run name and tags (docs/results.md): ``baseline``, ``trial-003`` (its
+    ``number``-th evaluation; tagged with the Ax ``index``), ``confirmation``, ``confirmation +2 deg``."""
+    slope_tag = {} if slope_deg is None else {"slope_deg": f"{slope_deg:g}"}
+    if kind == Kind.BASELINE:
+        return "baseline", {"trial": "baseline"}
+    if kind == Kind.TRIAL:
+        return f"trial-{number:03d}", {"trial": str(index), "generator": generator, **slope_tag}
+    name = "confirmation" if slope_deg is None else f"confirmation {slope_deg:+g} deg"
+    return name, {"trial": "confirmation", "source": source, **slope_tag}
+
+
 @dataclass
-class Point:
+class ChildRun:
     """A measured point of the record as one child run."""
 
     record: Baseline | Trial | Confirmation
@@ -128,8 +143,10 @@ class RecordMirror:
         self.cfg, self.run_dir, self.sweep = cfg, run_dir, sweep
         self.fixed_params = {k: float(v) for k, v in OmegaConf.to_container(cfg.gait.params, resolve=True).items()}
 
-    def params_with(self, tuned: dict[str, float]) -> dict[str, float]:
-        return {**self.fixed_params, **tuned}
+    def params_with(self, tuned: dict[str, float], slope_deg: float | None = None) -> dict[str, float]:
+        """A child run's parameters: the gait's, and with a context the slope it ran at."""
+        params = {**self.fixed_params, **tuned}
+        return params if slope_deg is None else {**params, "slope_deg": float(slope_deg)}
 
     # The parent -----------------------------------------------------------------------
     def start_parent(self, **extra_tags: str) -> str | None:
@@ -178,25 +195,23 @@ class RecordMirror:
         )
 
     # The children ---------------------------------------------------------------------
-    def points(self) -> Iterator[Point]:
+    def points(self) -> Iterator[ChildRun]:
         """The finished points in the order they ran, named as the optimization names them."""
         result = self.result
         if result.baseline is not None:
-            yield Point(result.baseline, "baseline", {"trial": "baseline"})
+            yield ChildRun(result.baseline, *child_run(Kind.BASELINE, None))
         done = [t for t in result.trials if t.status in FINISHED]
         for n, trial in enumerate(done, start=1):
-            tags = {"trial": str(trial.index), "generator": trial.generator}
-            if trial.slope_deg is not None:
-                tags["slope_deg"] = f"{trial.slope_deg:g}"
-            yield Point(trial, f"trial-{n:03d}", tags, trial.slope_deg)
+            name, tags = child_run(Kind.TRIAL, trial.slope_deg, n, trial.index, trial.generator)
+            yield ChildRun(trial, name, tags, trial.slope_deg)
         confirmation = result.confirmation
         if confirmation is not None and confirmation.status in FINISHED:
-            yield Point(confirmation, "confirmation", {"trial": "confirmation", "source": confirmation.source})
+            yield ChildRun(confirmation, *child_run(Kind.CONFIRMATION, None, source=confirmation.source))
         for recommendation in result.context.recommendations if result.context else []:
             confirmation, slope = recommendation.confirmation, recommendation.slope_deg
             if confirmation is not None and confirmation.status in FINISHED:
-                tags = {"trial": "confirmation", "source": "context", "slope_deg": f"{slope:g}"}
-                yield Point(confirmation, f"confirmation {slope:+g} deg", tags, slope)
+                name, tags = child_run(Kind.CONFIRMATION, slope, source=confirmation.source)
+                yield ChildRun(confirmation, name, tags, slope)
 
     def sync(self, live: bool = False) -> SyncReport:
         """Make the store hold exactly the record's runs. ``live``: the optimization is running, so
@@ -248,11 +263,9 @@ class RecordMirror:
         report.created += 1
         report.replaced_parent = previous
 
-    def _create_child(self, point: Point) -> None:
+    def _create_child(self, point: ChildRun) -> None:
         record = point.record
-        params = self.params_with(record.params)
-        if point.slope_deg is not None:
-            params["slope_deg"] = point.slope_deg
+        params = self.params_with(record.params, point.slope_deg)
         record.mlflow_run_id = self.tracker.start_child(point.name, params, point.tags)
         if isinstance(record, Baseline):
             self.result.baseline_mlflow_run_id = record.mlflow_run_id

@@ -7,6 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from allibot.record.results import OptimizationResult, Trial
+from allibot.tracking.events import RunListener
+from allibot.tracking.messages import best_trajectory_title
+from allibot.tracking.trajectories import load_trajectories
 
 
 def pyplot():
@@ -102,6 +105,28 @@ def trajectory_plot(
     ax.set_ylabel("y (m)")
     ax.set_title(title, fontsize=9)
     return saved(plt, fig, ax, path, fontsize=7)
+
+
+class Figures(RunListener):
+    """At the end of a run: ``convergence.png``, ``pareto.png`` (two objectives) and
+    ``best_trajectory.png`` in the run dir; ``names``: the tuned parameters, for the title."""
+
+    def __init__(self, run_dir: Path, goal_xy: np.ndarray, radius_m: float, names: list[str]) -> None:
+        self.run_dir, self.goal_xy, self.radius_m, self.names = run_dir, goal_xy, radius_m, names
+
+    def run_finished(self, result: OptimizationResult) -> None:
+        baseline = result.baseline.speed_cm_s if result.baseline else None
+        convergence_plot(result.trials, result.best_so_far(), baseline, self.run_dir / "convergence.png")
+        if result.pareto_front is not None:
+            pareto_plot(result, self.run_dir / "pareto.png")
+        if (best := result.best) is not None:
+            trajectory_plot(
+                load_trajectories(self.run_dir, best.index),
+                self.goal_xy,
+                self.radius_m,
+                best_trajectory_title(best, self.names),
+                self.run_dir / "best_trajectory.png",
+            )
 
 
 def calibration_plot(points: list[dict], path: Path) -> Path:

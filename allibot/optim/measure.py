@@ -1,0 +1,57 @@
+"""The one component the optimization measures through: a point in, its runs out."""
+
+from __future__ import annotations
+
+import copy
+
+from omegaconf import DictConfig
+
+from allibot.env.episode import EpisodeResult
+from allibot.env.experiment import Experiment, PointResult
+from allibot.optim.interrupts import DeferredInterrupts
+from allibot.tracking.events import EpisodeFinished, Listeners, Point
+
+
+class Measurer:
+    """``point.repeats`` runs of a point at its slope (Ctrl-C cuts them short, the robot stopped); the
+    end of each run and every tick go to ``listeners``. With a context, the engines of each slope
+    are built when a point first runs there, through the backend factory."""
+
+    def __init__(
+        self, cfg: DictConfig, experiment: Experiment, interrupts: DeferredInterrupts, listeners: Listeners
+    ) -> None:
+        """``experiment``: the engines of the run's own slope, the baseline's."""
+        self.cfg, self.experiment, self.interrupts, self.listeners = cfg, experiment, interrupts, listeners
+        self._experiments: dict[float, Experiment] = {float(cfg.slope): experiment}
+
+    @property
+    def baseline_params(self) -> dict[str, float]:
+        return self.experiment.baseline_params
+
+    def params_with(self, tuned: dict[str, float]) -> dict[str, float]:
+        return self.experiment.params_with(tuned)
+
+    def measure(self, point: Point) -> PointResult:
+        def episode_done(k: int, episode: EpisodeResult) -> None:
+            self.listeners.episode_finished(EpisodeFinished(point, k, episode.speed_cm_s, episode.reason))
+
+        with self.interrupts.interruptible():
+            return self._experiment_at(point.slope_deg).evaluate_point(
+                self.params_with(point.tuned),
+                point.repeats,
+                point.seed_point,
+                on_episode=episode_done,
+                on_tick=self.listeners.on_tick,
+            )
+
+    def _experiment_at(self, slope_deg: float | None) -> Experiment:
+        slope = float(self.cfg.slope) if slope_deg is None else float(slope_deg)
+        if slope not in self._experiments:
+            cfg = copy.deepcopy(self.cfg)
+            cfg.slope = slope
+            self._experiments[slope] = Experiment(cfg)
+        return self._experiments[slope]
+
+    def close(self) -> None:
+        for experiment in self._experiments.values():
+            experiment.close()
