@@ -63,3 +63,23 @@ def test_no_module_imports_from_a_layer_above_it():
             if target != own and RANK[target] >= RANK[own]:
                 upward.append(f"{path.relative_to(PACKAGE)} imports allibot.{target}")
     assert not upward, "\n".join(upward)
+
+
+MAX_CLASS_LINES, MAX_FUNCTION_LINES = 250, 60
+
+
+def test_no_class_or_function_in_optim_is_too_long_to_read_at_once():
+    """From ``def``/``class`` to its last line: a class over 250 lines or a function over 60 in optim/."""
+    long = []
+    for path in sorted((PACKAGE / "optim").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef):
+                limit = MAX_CLASS_LINES
+            elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                limit = MAX_FUNCTION_LINES
+            else:
+                continue
+            lines = node.end_lineno - node.lineno + 1
+            if lines > limit:
+                long.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {node.name}: {lines} lines (over {limit})")
+    assert not long, "\n".join(long)
