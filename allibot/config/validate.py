@@ -20,6 +20,8 @@ from allibot.config.schema import (
     context_schedule,
 )
 from allibot.core.errors import ConfigError
+from allibot.gait.base import BODY, HIP, KNEE
+from allibot.gait.checks import check_gait, pattern_class
 from allibot.record.results import read_mode
 
 MODES = ("optimize", "evaluate", "calibrate")
@@ -66,54 +68,14 @@ def validate(cfg: DictConfig) -> None:
 
 
 def _validate_gait(cfg: DictConfig) -> None:
-    from hydra.utils import get_class
-
+    """The gait's own rules (``allibot.gait.checks``), against this robot's joints."""
     gait = cfg.gait
-    pattern = get_class(gait.pattern._target_)
-    params = gait.params
-    missing = [n for n in pattern.param_names if n not in params]
-    _require(not missing, f"gait.params: {gait.name} needs {', '.join(missing)}")
-    unknown = [n for n in params if n not in pattern.param_names]
-    _require(
-        not unknown,
-        f"gait.params.{unknown[0] if unknown else ''}: not a {gait.name} parameter; "
-        f"allowed: {', '.join(pattern.param_names)}",
-    )
-    _require(params["T"] > 0, f"gait.params.T: {params['T']} must be a positive period in seconds")
-    for name in ("A_H", "A_K", "A_B", "tuck_hip", "tuck_knee"):
-        if name in params:
-            _require(params[name] >= 0, f"gait.params.{name}: {params[name]} must be >= 0 degrees")
-    limits = {
-        "A_H": cfg.robot.leg.hip_limit_deg,
-        "A_K": cfg.robot.leg.knee_limit_deg,
-        "A_B": cfg.robot.body_joint_limit_deg,
+    joint_limits = {
+        HIP: cfg.robot.leg.hip_limit_deg,
+        KNEE: cfg.robot.leg.knee_limit_deg,
+        BODY: cfg.robot.body_joint_limit_deg,
     }
-    for name, limit in limits.items():
-        if name in params:
-            _require(
-                params[name] <= limit,
-                f"gait.params.{name}: {params[name]} exceeds the robot's collision-free "
-                f"limit; allowed: 0 to {limit:g} degrees",
-            )
-    _require(len(gait.search_space) > 0, "gait.search_space: empty; give at least one name: [low, high]")
-    for name, bounds in gait.search_space.items():
-        _require(
-            name in pattern.param_names,
-            f"gait.search_space.{name}: not a {gait.name} parameter; allowed: {', '.join(pattern.param_names)}",
-        )
-        _require(len(bounds) == 2, f"gait.search_space.{name}: expected [low, high], got {list(bounds)}")
-        low, high = bounds
-        _require(
-            low < high,
-            f"gait.search_space.{name}: bounds [{low}, {high}] are inverted or empty; need low < high",
-        )
-        if name == "T":
-            _require(low > 0, f"gait.search_space.T: period bounds must be > 0, got [{low}, {high}]")
-        if name in limits:
-            _require(
-                low >= 0 and high <= limits[name],
-                f"gait.search_space.{name}: [{low}, {high}] leaves the robot's range 0 to {limits[name]:g} deg",
-            )
+    check_gait(gait.name, pattern_class(gait.pattern._target_), gait.params, gait.search_space, joint_limits)
 
 
 def _validate_optimizer(opt: DictConfig) -> None:

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from allibot.gait.base import SIDE_SIGN, Gait, JointTargets, SteeringOffsets
+from allibot.gait.base import BODY, SIDE_SIGN, Gait, JointTargets, SteeringOffsets
 from allibot.gait.trot import body_wave
 
 
@@ -20,6 +20,7 @@ class AnguilliformGait(Gait):
 
     name = "anguilliform"
     param_names = ("A_B", "T", "phase_lag", "tuck_hip", "tuck_knee")
+    angles = {"A_B": BODY, "tuck_hip": None, "tuck_knee": None}
 
     def targets(self, t: float, params: Mapping[str, float], offsets: SteeringOffsets) -> JointTargets:
         body = body_wave(t, params["A_B"], params["T"], -params["phase_lag"], 0.0) + offsets.body

@@ -8,6 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+PERIOD = "T"  # every gait's period, s
+# The joints whose collision-free limits bound a gait's angles (the robot's hip_limit_deg,
+# knee_limit_deg and body_joint_limit_deg).
+HIP, KNEE, BODY = "hip", "knee", "body"
 N_BODY = 4  # body yaw joints, head to tail: head, torso, tail 2, tail 1
 # Knee lift sign per leg (1 front-left, 2 front-right, 3 rear-left, 4 rear-right): left knees positive.
 SIDE_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
@@ -40,6 +44,8 @@ class Gait(ABC):
     name: str = "gait"
     #: parameter names this gait reads from ``gait.params``
     param_names: tuple[str, ...] = ()
+    #: its angles (degrees, >= 0), each with the joint whose limit bounds it (None: no joint's)
+    angles: Mapping[str, str | None] = {}
 
     @abstractmethod
     def targets(self, t: float, params: Mapping[str, float], offsets: SteeringOffsets) -> JointTargets:

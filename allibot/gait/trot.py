@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from allibot.gait.base import N_BODY, SIDE_SIGN, Gait, JointTargets, SteeringOffsets
+from allibot.gait.base import BODY, HIP, KNEE, N_BODY, SIDE_SIGN, Gait, JointTargets, SteeringOffsets
 from allibot.gait.cycloid import cycloid
 
 BODY_INDEX = np.arange(N_BODY)  # i − 1 of eq. 5, head to tail
@@ -57,6 +57,7 @@ class TrotGait(Gait):
 
     name = "trot"
     param_names = ("A_H", "A_K", "A_B", "T", "phase_lag", "body_phase")
+    angles = {"A_H": HIP, "A_K": KNEE, "A_B": BODY}
 
     def targets(self, t: float, params: Mapping[str, float], offsets: SteeringOffsets) -> JointTargets:
         a_h, a_k, a_b, period = params["A_H"], params["A_K"], params["A_B"], params["T"]
