@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
-from omegaconf import DictConfig, OmegaConf
-
 from allibot.backends.base import Backend
-from allibot.backends.config import MujocoBackendConfig, PybulletBackendConfig, RobotBackendConfig
+from allibot.backends.config import (
+    BackendConfig,
+    MujocoBackendConfig,
+    PybulletBackendConfig,
+    RobotBackendConfig,
+    TerrainConfig,
+)
 from allibot.robot.geometry import RobotGeometry
 
 
-def backend_from_config(cfg: DictConfig, geometry: RobotGeometry) -> Backend:
-    """The backend of ``cfg.backend``, chosen by its config class, for ``cfg.terrain``, ``cfg.slope``
-    and a command every ``1 / cfg.task.control_hz`` s. Engines are imported only when chosen."""
-    config = OmegaConf.to_object(cfg.backend)
-    control_period_s = 1.0 / cfg.task.control_hz
+def backend_from_config(
+    config: BackendConfig, geometry: RobotGeometry, terrain: TerrainConfig, slope_deg: float, control_hz: float
+) -> Backend:
+    """The backend ``config`` names by its class, for ``terrain`` at ``slope_deg`` (a simulator's; the
+    robot is on its floor) and a command every ``1 / control_hz`` s. Engines are imported only when chosen."""
+    control_period_s = 1.0 / control_hz
     if isinstance(config, RobotBackendConfig):
         from allibot.backends.robot_backend import RobotBackend
 
         return RobotBackend(config, geometry, control_period_s)
-    terrain = OmegaConf.to_object(cfg.terrain)
-    slope_deg = float(cfg.slope)
     if isinstance(config, MujocoBackendConfig):
         from allibot.backends.mujoco_backend import MujocoBackend
 

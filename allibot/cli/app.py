@@ -18,10 +18,10 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from allibot.config.compose import CONF_DIR, apply_calibration
+from allibot.config.compose import CONF_DIR, apply_calibration, typed
 from allibot.config.help import app_help, wants_help
 from allibot.config.preflight import preflight
-from allibot.config.schema import register_configs
+from allibot.config.schema import AllibotConfig, Mode, register_configs
 from allibot.config.validate import validate, warnings_for
 from allibot.core.errors import (
     EXIT_FAILED,
@@ -53,8 +53,9 @@ def run(cfg: DictConfig) -> float | None:
     for warning in warnings_for(cfg):
         print(f"allibot: warning: {warning}", file=sys.stderr)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
+    config = typed(cfg)  # below here every component is given its typed sections
     try:
-        return dispatch(cfg, run_dir)
+        return dispatch(config, run_dir)
     except (BackendFault, TrackingError, ConfigError) as exc:  # the robot, its camera, the store, a value
         fail(str(exc))
     except Exception as exc:  # a defect: one line here, the traceback in the run's log
@@ -64,11 +65,11 @@ def run(cfg: DictConfig) -> float | None:
     return None
 
 
-def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
+def dispatch(cfg: AllibotConfig, run_dir: Path) -> float | None:
     from allibot.core.cores import limit_torch_threads
 
     limit_torch_threads()  # before Ax brings torch in: the GP fits are small (allibot/core/cores.py)
-    if cfg.mode == "evaluate":
+    if cfg.mode == Mode.evaluate:
         from allibot.cli.evaluate import run_evaluate
 
         try:
@@ -76,7 +77,7 @@ def dispatch(cfg: DictConfig, run_dir: Path) -> float | None:
         except KeyboardInterrupt:
             print("allibot: interrupted: the robot was stopped; no result written", file=sys.stderr)
             sys.exit(EXIT_INTERRUPTED)
-    if cfg.mode == "calibrate":
+    if cfg.mode == Mode.calibrate:
         from allibot.sim2real.calibration import run_calibrate
 
         return run_calibrate(cfg, run_dir)["after"]["msle"]
@@ -95,8 +96,10 @@ def main() -> None:
         exit_now(0)
     try:
         for cfg in preflight(sys.argv[1:]):
-            if cfg.mode == "optimize" and cfg.resume is None:
-                prior_of(cfg)  # a prior that cannot be used is refused before any run starts
+            if cfg.mode == Mode.optimize and cfg.resume is None:
+                prior_of(
+                    cfg.optimizer, cfg.gait, cfg.tracking.uri
+                )  # a prior that cannot be used is refused before any run starts
     except ConfigError as exc:
         fail(str(exc))
     sys.argv += resume_in_place(sys.argv[1:])

@@ -3,15 +3,14 @@
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 from pathlib import Path
 
-from omegaconf import DictConfig
-
+from allibot.config.schema import AllibotConfig, Mode
 from allibot.core.progress import Progress, format_params, format_speed
 from allibot.env.episode import EpisodeResult
 from allibot.env.experiment import Experiment
-from allibot.record.results import CONFIG_FILE, RESULT_FILE, EvaluateResult, Header, save_result
+from allibot.record.results import CONFIG_FILE, RESULT_FILE, EvaluateResult, save_result
 
 
 def describe(result: EpisodeResult) -> str:
@@ -19,7 +18,7 @@ def describe(result: EpisodeResult) -> str:
     return f"{result.status}, {format_speed(result.speed_cm_s)}, {result.travel_time_s:.1f} s{detail}"
 
 
-def recommended_config(cfg: DictConfig, progress: Progress) -> tuple[DictConfig, float | None]:
+def recommended_config(cfg: AllibotConfig, progress: Progress) -> tuple[AllibotConfig, float | None]:
     """``evaluate.from_run``: the contextual run's own config (its robot, terrain, gait, backend and
     course) at this command's ``slope``, ``seed`` and ``optimizer.repeats``, with ``gait.params``
     the gait its model recommends there, and the speed it predicts. A slope the run recommended
@@ -29,23 +28,28 @@ def recommended_config(cfg: DictConfig, progress: Progress) -> tuple[DictConfig,
     from allibot.optim.ax_loop import AxLoop
     from allibot.optim.record import RunRecord
 
-    source = Path(str(cfg.evaluate.from_run)).resolve()
+    source = Path(cfg.evaluate.from_run).resolve()
     run_cfg = load_saved_config(source / CONFIG_FILE)
     record = RunRecord.load(source).result
-    slope = float(cfg.slope)
+    slope = cfg.slope
     recorded = record.context.recommendation_at(slope)
     if recorded is not None:
         tuned, predicted, how = recorded.params, recorded.predicted_speed_cm_s, "as recorded"
     else:
-        loop = AxLoop(run_cfg)
+        loop = AxLoop.of(run_cfg)
         loop.replay(record)
         ((tuned, predicted, _),) = loop.recommend([slope], record)
         how = f"from its GP over {len(record.completed_trials())} trials"
-    evaluated = copy.deepcopy(run_cfg)
-    evaluated.mode, evaluated.slope, evaluated.seed = "evaluate", slope, cfg.seed
-    evaluated.optimizer.repeats = cfg.optimizer.repeats
-    for name, value in tuned.items():
-        evaluated.gait.params[name] = float(value)
+    evaluated = dataclasses.replace(
+        run_cfg,
+        mode=Mode.evaluate,
+        slope=slope,
+        seed=cfg.seed,
+        optimizer=dataclasses.replace(run_cfg.optimizer, repeats=cfg.optimizer.repeats),
+        gait=dataclasses.replace(
+            run_cfg.gait, params={**run_cfg.gait.params, **{k: float(v) for k, v in tuned.items()}}
+        ),
+    )
     progress.log(
         f"{source} recommends at {slope:+g} deg ({how}): {format_params(tuned)}, "
         f"predicted {format_speed(predicted)}"
@@ -53,13 +57,13 @@ def recommended_config(cfg: DictConfig, progress: Progress) -> tuple[DictConfig,
     return evaluated, predicted
 
 
-def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = None) -> EvaluateResult:
+def run_evaluate(cfg: AllibotConfig, run_dir: Path, progress: Progress | None = None) -> EvaluateResult:
     progress = progress or Progress()
     from_run, predicted = cfg.evaluate.from_run, None
     if from_run is not None:
         cfg, predicted = recommended_config(cfg, progress)
-    repeats = int(cfg.optimizer.repeats)
-    experiment = Experiment(cfg)
+    repeats = cfg.optimizer.repeats
+    experiment = Experiment.of(cfg)
     try:
         params = experiment.baseline_params
         progress.log(
@@ -74,10 +78,10 @@ def run_evaluate(cfg: DictConfig, run_dir: Path, progress: Progress | None = Non
     finally:
         experiment.close()
     result = EvaluateResult.of(
-        Header.from_config(cfg), point.summary(), point.reached_goal, [e.reason for e in point.episodes]
+        cfg.header(), point.summary(), point.reached_goal, [e.reason for e in point.episodes]
     )
     if from_run is not None:
-        result.from_run, result.predicted_speed_cm_s = str(Path(str(from_run)).resolve()), predicted
+        result.from_run, result.predicted_speed_cm_s = str(Path(from_run).resolve()), predicted
     save_result(run_dir / RESULT_FILE, result)
     progress.log(
         f"mean speed {format_speed(point.mean_speed_cm_s)}, reached goal {sum(point.reached_goal)}/{repeats}; "

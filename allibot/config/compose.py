@@ -1,14 +1,18 @@
-"""Compose the experiment config outside ``@hydra.main`` (pre-flight checks, resume, tests, tools)."""
+"""Compose the experiment config outside ``@hydra.main`` (pre-flight checks, resume, tests, tools),
+and turn a composed ``DictConfig`` into the typed ``AllibotConfig`` the components are given."""
 
 from __future__ import annotations
 
+import dataclasses
+from functools import reduce
 from pathlib import Path
+from typing import Any
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from allibot.config.schema import register_configs
+from allibot.config.schema import AllibotConfig, register_configs
 from allibot.core.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
@@ -23,7 +27,40 @@ def compose_config(overrides: list[str] | None = None) -> DictConfig:
         return compose(config_name="config", overrides=list(overrides or []))
 
 
-def load_saved_config(path: Path) -> DictConfig:
+def typed(cfg: DictConfig) -> AllibotConfig:
+    """The composed config as its dataclass tree, interpolations resolved (``gait.pattern`` and
+    ``optimizer.prior`` as plain containers)."""
+    return OmegaConf.to_object(cfg)
+
+
+def load_config(overrides: list[str] | None = None) -> AllibotConfig:
+    """``compose_config``, typed."""
+    return typed(compose_config(overrides))
+
+
+def config_yaml(cfg: AllibotConfig) -> str:
+    """What a run saves as its ``config.yaml`` (``load_saved_config`` reads it back)."""
+    return OmegaConf.to_yaml(OmegaConf.structured(cfg))
+
+
+def value_at(cfg: AllibotConfig, key: str) -> Any:
+    """The value at a dotted key (``robot.leg.foot_grip``)."""
+    return reduce(getattr, key.split("."), cfg)
+
+
+def with_value(node: Any, key: str, value: Any) -> Any:
+    """A copy of the dataclass ``node`` with the dotted ``key`` below it set to ``value``; the
+    sections on the way are copied, the others shared."""
+    head, _, rest = key.partition(".")
+    return dataclasses.replace(node, **{head: with_value(getattr(node, head), rest, value) if rest else value})
+
+
+def load_saved_config(path: Path) -> AllibotConfig:
+    """A run's saved ``config.yaml``, typed."""
+    return typed(compose_saved(path))
+
+
+def compose_saved(path: Path) -> DictConfig:
     """A run's saved ``config.yaml``, typed again: composed with the group options it names, its values on top.
 
     The saved file is plain YAML; the run needs the typed schema behind every group. Keys

@@ -10,10 +10,15 @@ _NOT_FOUND = re.compile(
 _NO_KEY = re.compile(r"Could not override '([^']+)'")
 _MERGE = re.compile(r"Error merging override ([^=\s]+)=(\S*)")
 _APPEND = re.compile(r"Could not append to config. An item is already at '([^']+)'")
+# An option outside its Enum (allibot/config/schema.py), from an override or a config file.
+_OPTION = re.compile(r"Invalid value '([^']*)', expected one of \[([^\]]*)\]\s*full_key: ([\w.]+)")
 
 
 def one_line(exc: BaseException) -> str:
     text = str(exc)
+    if m := _OPTION.search(f"{text}\n{exc.__cause__ or ''}"):
+        value, options, key = m.groups()
+        return f"{key}: '{value}' is unknown; allowed: {options}"
     if m := _NOT_FOUND.search(text):
         group, value, options = m.groups()
         allowed = [o.strip() for o in options.split() if o.strip() and not o.strip().startswith("base_")]

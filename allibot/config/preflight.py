@@ -6,11 +6,13 @@ multirun with one bad value fails before its first job, not halfway through.
 
 from __future__ import annotations
 
-from hydra.core.override_parser.overrides_parser import OverridesParser
-from omegaconf import DictConfig
+from pathlib import Path
 
-from allibot.config.compose import apply_calibration, compose_config
+from hydra.core.override_parser.overrides_parser import OverridesParser
+
+from allibot.config.compose import apply_calibration, compose_config, compose_saved, typed
 from allibot.config.errors import one_line
+from allibot.config.schema import AllibotConfig
 from allibot.config.validate import validate
 from allibot.core.errors import ConfigError
 
@@ -43,7 +45,7 @@ def overrides_from_argv(argv: list[str]) -> list[str] | None:
     return overrides
 
 
-def preflight(argv: list[str]) -> list[DictConfig]:
+def preflight(argv: list[str]) -> list[AllibotConfig]:
     """Raise ``ConfigError`` (one line) when any run of this command line would be refused;
     return the configs checked, one per distinct sweep value (none for help or info)."""
     overrides = overrides_from_argv(argv)
@@ -74,5 +76,12 @@ def preflight(argv: list[str]) -> list[DictConfig]:
             raise ConfigError(one_line(exc)) from None
         apply_calibration(cfg)
         validate(cfg)
-        checked.append(cfg)
+        checked.append(typed(cfg))
     return checked
+
+
+def load_checked_config(path: Path) -> AllibotConfig:
+    """A run's saved ``config.yaml``, checked as a command line's config is (``ConfigError``: one line)."""
+    cfg = compose_saved(path)
+    validate(cfg)
+    return typed(cfg)

@@ -10,9 +10,9 @@ water's in ``allibot.physics.water``.
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -25,6 +25,7 @@ from allibot.backends.config import (
     RobotBackendConfig,
     TerrainConfig,
 )
+from allibot.record.results import Header
 
 
 @dataclass
@@ -107,14 +108,61 @@ class RobotConfig:
 @dataclass
 class GaitConfig:
     name: str = MISSING
-    pattern: Any = MISSING  # {_target_: ...}, the joint-curve generator
+    pattern: dict[str, Any] = MISSING  # {_target_: ...}, the joint-curve generator
     params: dict[str, float] = MISSING  # hand-tuned / fixed values (the baseline)
     search_space: dict[str, list[float]] = MISSING  # tuned name -> [low, high]
 
 
-# optimizer.objectives: the mean speed (maximized) and the electrical cost of transport (minimized).
-SPEED, COST_OF_TRANSPORT = "speed", "cost_of_transport"
-OBJECTIVES = (SPEED, COST_OF_TRANSPORT)
+# The option sets. OmegaConf matches a value to a member by name, so each name is its value;
+# allibot/optim/ gives each its meaning.
+class Mode(StrEnum):
+    optimize = "optimize"
+    evaluate = "evaluate"
+    calibrate = "calibrate"
+
+
+class Strategy(StrEnum):
+    """bo: K_S Sobol points then the GP; sobol / random: the comparison baselines."""
+
+    bo = "bo"
+    sobol = "sobol"
+    random = "random"
+
+
+class Acquisition(StrEnum):
+    ei_plus = "ei_plus"
+    ei_per_second_plus = "ei_per_second_plus"
+    ei = "ei"
+    nei = "nei"
+    ucb = "ucb"
+    pi = "pi"
+
+
+class Incumbent(StrEnum):
+    """EI's incumbent: the best posterior mean at the sampled points (MATLAB's), or the best observed."""
+
+    posterior_mean = "posterior_mean"
+    observed = "observed"
+
+
+class NoiseModel(StrEnum):
+    """One homoscedastic noise level fitted (MATLAB's), or each point's standard error."""
+
+    fitted = "fitted"
+    measured = "measured"
+
+
+class Objective(StrEnum):
+    """The mean speed (maximized) and the electrical cost of transport (minimized)."""
+
+    speed = "speed"
+    cost_of_transport = "cost_of_transport"
+
+
+class Context(StrEnum):
+    """What a contextual optimization observes per trial."""
+
+    slope = "slope"
 
 
 @dataclass
@@ -122,81 +170,39 @@ class OptimizerConfig:
     """The thesis's bayesopt settings (6.3-6.4) and how a point is measured; docs/optimizer.md."""
 
     name: str = "ei_plus"
-    strategy: str = "bo"  # one of STRATEGIES
+    strategy: Strategy = Strategy.bo
     max_evaluations: int = 15  # K_E, seed points included
     seed_points: int = 3  # K_S
-    acquisition: str = "ei_plus"  # K_A, one of ACQUISITIONS
+    acquisition: Acquisition = Acquisition.ei_plus  # K_A
     deterministic: bool = False  # K_D
     repeats: int = 3  # valid runs averaged per point
     max_retries: int = 2  # re-runs of a failed run (blow-up, lost link) before the point counts as failed
     confirm_repeats: int = 3  # fresh runs at the recommended point at the end; 0 skips them
     workers: int = 0  # a point's repeats at once on this many engines; 0: 1.5 per core of this job's share
     exploration_ratio: float = 0.5  # EI-plus over-exploitation threshold t_σ
-    incumbent: str = "posterior_mean"  # EI's incumbent, one of INCUMBENTS (MATLAB: posterior mean)
-    noise: str = "fitted"  # one of NOISE_MODELS (MATLAB: one fitted noise level)
+    incumbent: Incumbent = Incumbent.posterior_mean
+    noise: NoiseModel = NoiseModel.fitted
     # Earlier optimizations (run dirs or MLflow run ids, one or a list) whose points inform the GP:
     # its mean is their landscape, weighted by what this run's points say (docs/optimizer.md).
+    # A string or a list of them (plain containers in the typed config).
     prior: Any = None
     # K_S with a prior: it says where to look; one Sobol point gives the choice between the
     # prior's GP and a cold one (leave-one-out) a second point to go on.
     prior_seed_points: int = 1
-    # What is optimized, from OBJECTIVES: [speed] (the thesis), or [speed, cost_of_transport] for
-    # the Pareto front of fast and frugal gaits (docs/optimizer.md, "Multi-objective").
-    objectives: list[str] = field(default_factory=lambda: [SPEED])
+    # What is optimized: [speed] (the thesis), or [speed, cost_of_transport] for the Pareto front
+    # of fast and frugal gaits (docs/optimizer.md, "Multi-objective").
+    objectives: list[Objective] = field(default_factory=lambda: [Objective.speed])
     # The front's bounds (Ax's objective thresholds, both or neither; multi-objective only): gaits
     # slower or costlier than these are outside the region the optimizer searches and reports.
     min_speed_cm_s: float | None = None
     max_cost_of_transport: float | None = None
     # One model across a context the optimizer observes but does not choose (docs/optimizer.md,
-    # "Context"): null (one optimization per slope, the thesis's way) or one of CONTEXTS. With
-    # ``slope`` the GP is over (gait, slope); each trial runs at the schedule's next slope.
-    context: str | None = None
+    # "Context"): null (one optimization per slope, the thesis's way) or slope: the GP is then
+    # over (gait, slope) and each trial runs at the schedule's next slope.
+    context: Context | None = None
     context_range: list[float] = field(default_factory=lambda: [-5.0, 5.0])  # [low, high], degrees
     # The slopes the trials run at, in turn (round-robin); null: every whole degree of the range, ascending.
     context_schedule: list[float] | None = None
-
-
-# optimizer.context: what a contextual optimization observes per trial.
-SLOPE_CONTEXT = "slope"
-CONTEXTS = (SLOPE_CONTEXT,)
-CONTEXT_KEYS = ("context", "context_range", "context_schedule")  # left out of a run without a context
-
-
-def context_schedule(optimizer: Any) -> list[float]:
-    """The slopes a contextual run's trials visit in turn: ``optimizer.context_schedule``, or every
-    whole degree of ``optimizer.context_range``, ascending."""
-    if optimizer.context_schedule is not None:
-        return [float(s) for s in optimizer.context_schedule]
-    low, high = (float(v) for v in optimizer.context_range)
-    return [float(s) for s in range(math.ceil(low), math.floor(high) + 1)]
-
-
-def recorded_optimizer(optimizer: Any) -> dict[str, Any]:
-    """The optimizer settings as the record and the MLflow parent keep them: without a context, the
-    context keys are left out, so such a run's record is what it was before contexts existed."""
-    settings = OmegaConf.to_container(optimizer, resolve=True)
-    if settings.get("context") is None:
-        for key in CONTEXT_KEYS:
-            settings.pop(key, None)
-    return settings
-
-
-# The option names the optimizer implements (allibot/optim/strategy.py maps each to its code).
-STRATEGIES = ("bo", "sobol", "random")  # bo: K_S Sobol points then the GP; sobol / random: baselines
-ACQUISITIONS = ("ei_plus", "ei_per_second_plus", "ei", "nei", "ucb", "pi")
-MULTI_OBJECTIVE_ACQUISITION = "qlognehvi"  # with two objectives, in place of optimizer.acquisition
-INCUMBENTS = ("posterior_mean", "observed")  # best posterior mean at the sampled points, or best observed
-NOISE_MODELS = ("fitted", "measured")  # one homoscedastic noise level fitted, or each point's SEM
-
-
-def is_multi_objective(optimizer: Any) -> bool:
-    """``optimizer.objectives`` holds the cost of transport besides the speed."""
-    return COST_OF_TRANSPORT in optimizer.objectives
-
-
-def acquisition_in_use(optimizer: Any) -> str:
-    """What chooses the GP's points: ``optimizer.acquisition``, or qLogNEHVI with two objectives."""
-    return MULTI_OBJECTIVE_ACQUISITION if is_multi_objective(optimizer) else str(optimizer.acquisition)
 
 
 @dataclass
@@ -263,7 +269,9 @@ class EvaluateConfig:
 
 @dataclass
 class AllibotConfig:
-    mode: str = "optimize"
+    """The composed config, typed: the entry point converts it once and hands each component its sections."""
+
+    mode: Mode = Mode.optimize
     seed: int = 0
     slope: float = 0.0  # degrees, uphill positive
     resume: str | None = None
@@ -278,6 +286,10 @@ class AllibotConfig:
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     calibrate: CalibrateConfig = field(default_factory=CalibrateConfig)
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
+
+    def header(self) -> Header:
+        """The fields this run's result.json starts with."""
+        return Header(str(self.mode), self.backend.name, self.terrain.name, self.slope, self.gait.name, self.seed)
 
 
 def seed_points_for(max_evaluations: int) -> int:

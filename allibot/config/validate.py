@@ -3,28 +3,19 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from allibot.config.schema import (
-    ACQUISITIONS,
-    CONTEXTS,
-    COST_OF_TRANSPORT,
-    INCUMBENTS,
-    NOISE_MODELS,
-    OBJECTIVES,
-    SPEED,
-    STRATEGIES,
-    OptimizerConfig,
-    context_schedule,
-)
+from allibot.config.schema import Mode, Objective, OptimizerConfig, Strategy
 from allibot.core.errors import ConfigError
 from allibot.gait.base import BODY, HIP, KNEE
 from allibot.gait.checks import check_gait, pattern_class
 from allibot.record.results import read_mode
 
-MODES = ("optimize", "evaluate", "calibrate")
+SPEED, COST_OF_TRANSPORT = Objective.speed, Objective.cost_of_transport
+OBJECTIVES = tuple(Objective)
 MAX_SLOPE_DEG = 15.0
 # What MLflow can store runs in: its file and database stores, and a tracking server.
 TRACKING_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql", "file", "http", "https", "databricks")
@@ -36,8 +27,8 @@ def _require(condition: bool, message: str) -> None:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Raise ``ConfigError`` on the first value no run could use."""
-    _require(cfg.mode in MODES, f"mode: '{cfg.mode}' is not a mode; allowed: {', '.join(MODES)}")
+    """Raise ``ConfigError`` on the first value no run could use (an option outside its set is
+    refused earlier, while composing)."""
     _require(
         abs(cfg.slope) <= MAX_SLOPE_DEG,
         f"slope: {cfg.slope} is out of range; allowed: -{MAX_SLOPE_DEG:g} to {MAX_SLOPE_DEG:g} degrees",
@@ -63,7 +54,7 @@ def validate(cfg: DictConfig) -> None:
     _validate_tracking(cfg.tracking)
     _validate_task(cfg.task)
     _validate_robot(cfg.robot)
-    if cfg.mode == "calibrate":
+    if cfg.mode == Mode.calibrate:
         _validate_calibrate(cfg)
 
 
@@ -79,10 +70,6 @@ def _validate_gait(cfg: DictConfig) -> None:
 
 
 def _validate_optimizer(opt: DictConfig) -> None:
-    _require(
-        opt.strategy in STRATEGIES,
-        f"optimizer.strategy: '{opt.strategy}' is unknown; allowed: {', '.join(STRATEGIES)}",
-    )
     _require(opt.exploration_ratio > 0, f"optimizer.exploration_ratio: {opt.exploration_ratio} must be > 0")
     _require(opt.workers >= 0, f"optimizer.workers: {opt.workers} must be >= 0 (0: 1.5 per core on MuJoCo)")
     _require(opt.repeats >= 1, f"optimizer.repeats: {opt.repeats} must be a whole number >= 1")
@@ -90,18 +77,12 @@ def _validate_optimizer(opt: DictConfig) -> None:
     _require(
         opt.confirm_repeats >= 0, f"optimizer.confirm_repeats: {opt.confirm_repeats} must be a whole number >= 0"
     )
-    for key, allowed in (("incumbent", INCUMBENTS), ("noise", NOISE_MODELS)):
-        _require(opt[key] in allowed, f"optimizer.{key}: '{opt[key]}' is unknown; allowed: {', '.join(allowed)}")
     _require(opt.max_evaluations >= 1, f"optimizer.max_evaluations: {opt.max_evaluations} must be >= 1")
     _require(opt.seed_points >= 1, f"optimizer.seed_points: {opt.seed_points} must be >= 1")
     _require(
         opt.seed_points <= opt.max_evaluations or opt.prior is not None,  # with a prior, prior_seed_points
         f"optimizer.seed_points: {opt.seed_points} exceeds optimizer.max_evaluations "
         f"({opt.max_evaluations}); K_S must be <= K_E",
-    )
-    _require(
-        opt.acquisition in ACQUISITIONS,
-        f"optimizer.acquisition: '{opt.acquisition}' is unknown; allowed: {', '.join(ACQUISITIONS)}",
     )
     _validate_prior(opt)
     _validate_objectives(opt)
@@ -125,7 +106,7 @@ def _validate_objectives(opt: DictConfig) -> None:
             )
         return
     moo = f"with optimizer.objectives=[{','.join(OBJECTIVES)}]"
-    _require(opt.strategy == "bo", f"optimizer.strategy: '{opt.strategy}' {moo}; allowed: bo (the GP)")
+    _require(opt.strategy == Strategy.bo, f"optimizer.strategy: '{opt.strategy}' {moo}; allowed: bo (the GP)")
     default = OptimizerConfig.acquisition
     _require(
         opt.acquisition == default,
@@ -155,10 +136,6 @@ def _validate_context(cfg: DictConfig) -> None:
     opt = cfg.optimizer
     if opt.context is None:
         return
-    _require(
-        opt.context in CONTEXTS,
-        f"optimizer.context: '{opt.context}' is unknown; allowed: {', '.join(CONTEXTS)} (or null)",
-    )
     with_context = f"with optimizer.context={opt.context}"
     _require(
         list(opt.objectives) == [SPEED],
@@ -166,7 +143,7 @@ def _validate_context(cfg: DictConfig) -> None:
     )
     _require(opt.prior is None, f"optimizer.prior: models one slope's speed; not {with_context}")
     _require(
-        opt.strategy == "bo",
+        opt.strategy == Strategy.bo,
         f"optimizer.strategy: '{opt.strategy}' has no model to recommend a gait per slope; "
         f"{with_context} allowed: bo (the GP)",
     )
@@ -186,10 +163,11 @@ def _validate_context(cfg: DictConfig) -> None:
         f"-{MAX_SLOPE_DEG:g} <= low < high <= {MAX_SLOPE_DEG:g}",
     )
     low, high = bounds
-    schedule = context_schedule(opt)
-    outside = [s for s in schedule if not low <= s <= high]
+    # Without a schedule, the trials visit every whole degree of the range (allibot.optim.context).
+    schedule = list(opt.context_schedule) if opt.context_schedule is not None else None
+    outside = [s for s in schedule or [] if not low <= s <= high]
     _require(
-        bool(schedule) and not outside,
+        (bool(schedule) if schedule is not None else math.ceil(low) <= math.floor(high)) and not outside,
         f"optimizer.context_schedule: {outside[0] if outside else '[]'} is not allowed; allowed: slopes in "
         f"optimizer.context_range [{low:g}, {high:g}]",
     )
@@ -208,7 +186,7 @@ def _validate_evaluate_from_run(cfg: DictConfig) -> None:
     if source is None:
         return
     key = "evaluate.from_run"
-    _require(cfg.mode == "evaluate", f"{key}: asks a contextual run for its gait; needs mode=evaluate")
+    _require(cfg.mode == Mode.evaluate, f"{key}: asks a contextual run for its gait; needs mode=evaluate")
     path = Path(str(source)) / RESULT_FILE
     try:
         record = json.loads(path.read_text())
@@ -245,7 +223,9 @@ def _validate_prior(opt: DictConfig) -> None:
         bool(items) and all(isinstance(s, str) and s.strip() for s in items),
         f"optimizer.prior: expected a run dir, an MLflow run id, or a list of them; got {opt.prior!r}",
     )
-    _require(opt.strategy == "bo", f"optimizer.prior: needs optimizer.strategy=bo (the GP), not '{opt.strategy}'")
+    _require(
+        opt.strategy == Strategy.bo, f"optimizer.prior: needs optimizer.strategy=bo (the GP), not '{opt.strategy}'"
+    )
     _require(
         0 <= opt.prior_seed_points <= opt.max_evaluations,
         f"optimizer.prior_seed_points: {opt.prior_seed_points} must be a whole number from 0 to "
@@ -292,7 +272,7 @@ def _validate_robot(robot: DictConfig) -> None:
 def _validate_resume(cfg: DictConfig) -> None:
     if cfg.resume is None:
         return
-    _require(cfg.mode == "optimize", f"resume: only an optimization can be resumed, not mode={cfg.mode}")
+    _require(cfg.mode == Mode.optimize, f"resume: only an optimization can be resumed, not mode={cfg.mode}")
     _require(
         read_mode(cfg.resume) == "optimize",
         f"resume: '{cfg.resume}' holds no optimization run (no result.json with mode optimize)",

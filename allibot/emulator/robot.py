@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from allibot.backends import ControlCommand
-from allibot.config import compose_config
+from allibot.config import load_config
 from allibot.core.clock import ClockFile
 from allibot.emulator.firmware import Firmware
 from allibot.env.experiment import Experiment
@@ -85,8 +85,7 @@ class EmulatedRobot:
         radius_m: float,
         clock_file: Path,
     ) -> None:
-        cfg = compose_config(["mode=evaluate", *overrides])
-        self.experiment = Experiment(cfg)
+        self.experiment = Experiment.of(load_config(["mode=evaluate", *overrides]))
         self.backend = self.experiment.backend
         self.geometry = self.experiment.geometry
         self.firmware = make_firmware(self.geometry)

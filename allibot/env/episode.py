@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from allibot.backends.base import Backend, ControlCommand, Observation
+from allibot.config.schema import GuidanceConfig, RobotConfig, TaskConfig
 from allibot.control.guidance import PDSteering, bearing_error
 from allibot.core.errors import BackendFault
 from allibot.gait.base import Gait
@@ -171,7 +172,7 @@ def _end_condition(
     return None
 
 
-def steering_for(guidance, robot, params: Mapping[str, float]) -> PDSteering:
+def steering_for(guidance: GuidanceConfig, robot: RobotConfig, params: Mapping[str, float]) -> PDSteering:
     """The PD steering with its saturation margins A_max − A for these gait parameters."""
     return PDSteering(
         kp_body=guidance.kp_body,
@@ -184,5 +185,5 @@ def steering_for(guidance, robot, params: Mapping[str, float]) -> PDSteering:
     )
 
 
-def task_from(cfg_task) -> Task:
-    return Task(**{k: float(cfg_task[k]) for k in Task.__dataclass_fields__})
+def task_from(task: TaskConfig) -> Task:
+    return Task(**{k: getattr(task, k) for k in Task.__dataclass_fields__})

@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
 
 from allibot.backends import Backend, backend_from_config
 from allibot.backends.base import Observation
-from allibot.backends.config import MujocoBackendConfig, RobotBackendConfig
+from allibot.backends.config import BackendConfig, MujocoBackendConfig, RobotBackendConfig, TerrainConfig
+from allibot.config.schema import AllibotConfig, GaitConfig, GuidanceConfig, RobotConfig, TaskConfig
 from allibot.env.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
 from allibot.record.results import PointSummary
@@ -115,21 +115,19 @@ def episode_seed(seed: int, point: int, repeat: int, attempt: int = 0) -> int:
     return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
-def workers_for(cfg: DictConfig) -> int:
-    """Episodes a point runs at once: ``optimizer.workers``, 0 meaning, on MuJoCo, one and a half per
-    core of this job's share (all the cores, or ``cores / jobs`` when a launcher runs jobs beside
-    it): an episode thread holds the GIL for about a third of each tick, its Python, so three
-    threads keep two cores busy where two leave them waiting on each other (the default
+def workers_for(backend: BackendConfig, workers: int) -> int:
+    """Episodes a point runs at once on ``backend``: ``workers`` (``optimizer.workers``), 0 meaning,
+    on MuJoCo, one and a half per core of this job's share (all the cores, or ``cores / jobs`` when a
+    launcher runs jobs beside it): an episode thread holds the GIL for about a third of each tick,
+    its Python, so three threads keep two cores busy where two leave them waiting on each other (the default
     optimization: 24.5 s on 3 threads, 25.6 s on 2, 30.5 s on 1, side by side). A job with one
     core runs one; PyBullet, which holds the GIL while it steps, runs one (threads would only
     take turns); a robot runs one."""
-    backend = OmegaConf.get_type(cfg.backend)
-    if backend is RobotBackendConfig:
+    if isinstance(backend, RobotBackendConfig):
         return 1
-    workers = int(cfg.optimizer.get("workers", 0))
     if workers:
         return workers
-    if backend is not MujocoBackendConfig:
+    if not isinstance(backend, MujocoBackendConfig):
         return 1
     from allibot.core.cores import cores_per_job
 
@@ -146,18 +144,52 @@ class Experiment:
     engine's state, so the results and their order are those of one worker.
     """
 
-    def __init__(self, cfg: DictConfig, workers: int | None = None) -> None:
-        self.cfg = cfg
-        self.geometry = build_geometry(cfg.robot)
-        self.gait: Gait = instantiate(cfg.gait.pattern)
-        self.task = task_from(cfg.task)
-        self.baseline_params: dict[str, float] = {
-            k: float(v) for k, v in OmegaConf.to_container(cfg.gait.params, resolve=True).items()
-        }
-        self.backend: Backend = backend_from_config(cfg, self.geometry)
-        self.workers = workers if workers is not None else workers_for(cfg)
+    def __init__(
+        self,
+        *,
+        robot: RobotConfig,
+        terrain: TerrainConfig,
+        slope_deg: float,
+        backend: BackendConfig,
+        gait: GaitConfig,
+        guidance: GuidanceConfig,
+        task: TaskConfig,
+        seed: int,
+        max_retries: int,
+        workers: int,
+    ) -> None:
+        """``max_retries``: re-runs of a failed run (``optimizer.max_retries``); ``workers``: engines
+        at once (``workers_for``)."""
+        self.robot, self.guidance, self.seed, self.max_retries = robot, guidance, seed, max_retries
+        self.geometry = build_geometry(robot)
+        self.gait: Gait = instantiate(gait.pattern)
+        self.task = task_from(task)
+        self.baseline_params: dict[str, float] = dict(gait.params)
+        self._engine = (backend, terrain, slope_deg, task.control_hz)  # what each worker's backend is built for
+        self.backend: Backend = self._new_backend()
+        self.workers = workers
         self._backends: list[Backend] = [self.backend]  # one per worker, built when first needed
         self._pool: ThreadPoolExecutor | None = None
+
+    def _new_backend(self) -> Backend:
+        backend, terrain, slope_deg, control_hz = self._engine
+        return backend_from_config(backend, self.geometry, terrain, slope_deg, control_hz)
+
+    @classmethod
+    def of(cls, cfg: AllibotConfig, workers: int | None = None) -> Experiment:
+        """The experiment a run's config describes; ``workers`` (None: ``workers_for``) engines at once."""
+        return cls(
+            robot=cfg.robot,
+            terrain=cfg.terrain,
+            slope_deg=cfg.slope,
+            backend=cfg.backend,
+            gait=cfg.gait,
+            guidance=cfg.guidance,
+            task=cfg.task,
+            seed=cfg.seed,
+            max_retries=cfg.optimizer.max_retries,
+            workers=workers if workers is not None else workers_for(cfg.backend, cfg.optimizer.workers),
+        )
 
     def params_with(self, tuned: Mapping[str, float]) -> dict[str, float]:
         """The baseline parameters with the tuned names replaced."""
@@ -199,15 +231,15 @@ class Experiment:
     ) -> list[EpisodeResult]:
         """Repeat ``k``: its first run, then its retries while it fails; every attempt, in order."""
         attempts = []
-        for attempt in range(int(self.cfg.optimizer.max_retries) + 1):
-            steering = steering_for(self.cfg.guidance, self.cfg.robot, params)
+        for attempt in range(self.max_retries + 1):
+            steering = steering_for(self.guidance, self.robot, params)
             result = run_episode(
                 backend,
                 self.gait,
                 params,
                 steering,
                 self.task,
-                seed=episode_seed(int(self.cfg.seed), point, k, attempt),
+                seed=episode_seed(self.seed, point, k, attempt),
                 on_tick=on_tick,  # what the backend sees, each control tick (the live page)
             )
             attempts.append(result)
@@ -230,7 +262,7 @@ class Experiment:
         hears of them in order, as they finish. Ctrl-C stops every worker at its next tick (each
         engine's run ends through ``run_episode``'s own stop) before it is raised here."""
         while len(self._backends) < workers:
-            self._backends.append(backend_from_config(self.cfg, self.geometry))
+            self._backends.append(self._new_backend())
         if self._pool is None:
             self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="episodes")
         free: queue.SimpleQueue[Backend] = queue.SimpleQueue()

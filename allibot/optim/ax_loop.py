@@ -5,15 +5,15 @@ from __future__ import annotations
 import logging
 import math
 import warnings
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from ax.api.client import Client
 from ax.api.configs import RangeParameterConfig
 from ax.exceptions.core import UnsupportedError
 from gpytorch.utils.warnings import NumericalWarning
-from omegaconf import DictConfig
 
-from allibot.config.schema import acquisition_in_use, is_multi_objective
+from allibot.config.schema import AllibotConfig, NoiseModel, OptimizerConfig, Strategy
 from allibot.core.logs import adopt_library_loggers
 from allibot.optim.ax_private import (
     fitted_model,
@@ -29,12 +29,13 @@ from allibot.optim.objectives import (
     ax_bounds,
     ax_objective,
     cost_sem,
+    is_multi_objective,
     predicted,
 )
 from allibot.optim.pareto import front_of
 from allibot.optim.prior_gp import prior_weight
 from allibot.optim.priors import PriorPoints
-from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
+from allibot.optim.strategy import GP_NODE, PER_SECOND, acquisition_in_use, build_strategy
 from allibot.record.results import (
     FAILED_SPEED_CM_S,
     ModelBest,
@@ -82,45 +83,49 @@ class AxLoop:
     ``optimizer.context_range``, which every trial fixes (``next_trial``) and the record keeps
     (``allibot.optim.context``); the tuned names stay the gait's."""
 
-    def __init__(self, cfg: DictConfig, prior: PriorPoints | None = None) -> None:
+    def __init__(
+        self,
+        opt: OptimizerConfig,
+        search_space: Mapping[str, Sequence[float]],
+        seed: int,
+        baseline_slope_deg: float,
+        name: str,
+        prior: PriorPoints | None = None,
+    ) -> None:
+        """``search_space``: tuned name -> [low, high]; ``baseline_slope_deg``: where the baseline runs
+        (with a context too); ``name``: the Ax experiment's."""
         quiet_ax()
-        self.opt = cfg.optimizer
-        space = {name: (float(lo), float(hi)) for name, (lo, hi) in cfg.gait.search_space.items()}
+        self.opt = opt
+        space = {key: (low, high) for key, (low, high) in search_space.items()}
         self.space = space
-        self.seed = int(cfg.seed)
-        self.contextual = self.opt.context is not None
-        self.baseline_slope_deg = float(cfg.slope)  # where the baseline runs, with a context too
+        self.seed = seed
+        self.contextual = opt.context is not None
+        self.baseline_slope_deg = baseline_slope_deg
         context = (
-            [
-                RangeParameterConfig(
-                    name=CONTEXT_PARAMETER, parameter_type="float", bounds=tuple(self.opt.context_range)
-                )
-            ]
+            [RangeParameterConfig(name=CONTEXT_PARAMETER, parameter_type="float", bounds=tuple(opt.context_range))]
             if self.contextual
             else []
         )
-        self.client = Client(random_seed=int(cfg.seed))
+        self.client = Client(random_seed=seed)
         self.client.configure_experiment(
             parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=b) for n, b in space.items()]
             + context,
-            name=f"allibot-{cfg.gait.name}-{cfg.terrain.name}",
+            name=name,
         )
-        self.multi_objective = is_multi_objective(self.opt)
+        self.multi_objective = is_multi_objective(opt)
         # What chooses the GP's points (the start line and the parent run's tag say it too).
-        self.acquisition = acquisition_in_use(self.opt)
-        self.client.configure_optimization(
-            objective=ax_objective(self.opt), outcome_constraints=ax_bounds(self.opt) or None
-        )
+        self.acquisition = acquisition_in_use(opt)
+        self.client.configure_optimization(objective=ax_objective(opt), outcome_constraints=ax_bounds(opt) or None)
         # K_S: with a prior, optimizer.prior_seed_points
-        self.seed_points = int(self.opt.seed_points if prior is None else self.opt.prior_seed_points)
+        self.seed_points = opt.seed_points if prior is None else opt.prior_seed_points
         self.strategy = build_strategy(
-            self.opt.strategy,
+            opt.strategy,
             self.acquisition,
             self.seed_points,
             len(space) + len(context),  # the kernel's length-scale prior scales with every input
-            int(cfg.seed),
-            float(self.opt.exploration_ratio),
-            self.opt.incumbent,
+            seed,
+            opt.exploration_ratio,
+            opt.incumbent,
             prior=prior,
             bounds=list(space.values()),
         )
@@ -129,13 +134,19 @@ class AxLoop:
         self.prior = prior
         self.costs: list[list[float]] = []  # [*tuned params, seconds] of each measured point, for EI per second
 
+    @classmethod
+    def of(cls, cfg: AllibotConfig, prior: PriorPoints | None = None) -> AxLoop:
+        """The loop a run's config describes: its optimizer settings over its gait's search space."""
+        name = f"allibot-{cfg.gait.name}-{cfg.terrain.name}"
+        return cls(cfg.optimizer, cfg.gait.search_space, cfg.seed, cfg.slope, name, prior)
+
     def observation(self, mean: float, sem: float | None) -> tuple[float, float] | float:
         """What Ax is told of a point: its mean speed, with the standard error for
         ``optimizer.noise=measured``, noise-free with K_D (``optimizer.deterministic``), or
         alone (``fitted``, MATLAB's way: the GP fits one noise level to all points)."""
         if self.opt.deterministic:
             return (mean, 0.0)
-        if self.opt.noise == "measured" and sem is not None:
+        if self.opt.noise == NoiseModel.measured and sem is not None:
             return (mean, sem)
         return mean
 
@@ -156,7 +167,7 @@ class AxLoop:
     def next_trial(self, slope_deg: float | None = None) -> tuple[int, dict[str, float], str]:
         """The next trial's index, tuned parameters, and the node that generated it (Sobol, GP ...).
         With a context, ``slope_deg`` is fixed: Ax chooses the gait for that slope."""
-        if self.opt.acquisition == PER_SECOND and self.opt.strategy == "bo":
+        if self.opt.acquisition == PER_SECOND and self.opt.strategy == Strategy.bo:
             set_acquisition_options(self.strategy, GP_NODE, costs=list(self.costs))
         fixed = {CONTEXT_PARAMETER: float(slope_deg)} if self.contextual else None
         ((index, params),) = self.client.get_next_trials(max_trials=1, fixed_parameters=fixed).items()
@@ -219,7 +230,9 @@ class AxLoop:
     def best_model(self) -> ModelBest | None:
         """The sampled point the GP predicts best, with its prediction; None without a model
         (the comparison strategies, or a single trial: its model cannot be cross-validated)."""
-        if self.opt.strategy != "bo" or self.multi_objective or self.contextual:  # the front, or one per slope
+        if (
+            self.opt.strategy != Strategy.bo or self.multi_objective or self.contextual
+        ):  # the front, or one per slope
             return None
         refit_current_node(self.strategy)  # the model that predicts has seen every trial, the last one too
         try:

@@ -9,10 +9,13 @@ keep it) by a round-robin schedule. The model therefore learns the speed as a fu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.stats import qmc
+
+from allibot.config.schema import OptimizerConfig
 
 CONTEXT_PARAMETER = "slope_deg"  # the Ax parameter; the record's trials name the slope the same way
 # The posterior mean's maximiser: a scrambled Sobol set over the gait box and every sampled gait, then
@@ -23,6 +26,15 @@ LOCAL_CANDIDATES = 256
 LOCAL_WIDTH = 0.1
 
 Predict = Callable[[list[dict[str, float]]], list[tuple[float | None, float | None]]]
+
+
+def context_schedule(opt: OptimizerConfig) -> list[float]:
+    """The slopes a contextual run's trials visit in turn: ``optimizer.context_schedule``, or every
+    whole degree of ``optimizer.context_range``, ascending."""
+    if opt.context_schedule is not None:
+        return list(opt.context_schedule)
+    low, high = opt.context_range
+    return [float(s) for s in range(math.ceil(low), math.floor(high) + 1)]
 
 
 def slope_for(schedule: Sequence[float], evaluation: int) -> float:

@@ -9,9 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from omegaconf import DictConfig
 
-from allibot.config.schema import is_multi_objective
+from allibot.config.schema import Objective, OptimizerConfig
 from allibot.record.results import PointSummary
 
 # The Ax metrics, named as the record names the points' means.
@@ -19,19 +18,24 @@ SPEED_METRIC = "speed_cm_s"
 COST_METRIC = "cost_of_transport"
 
 
-def ax_objective(opt: DictConfig) -> str:
+def is_multi_objective(opt: OptimizerConfig) -> bool:
+    """``optimizer.objectives`` holds the cost of transport besides the speed."""
+    return Objective.cost_of_transport in opt.objectives
+
+
+def ax_objective(opt: OptimizerConfig) -> str:
     """Ax's objective string: ``speed_cm_s``, or ``speed_cm_s, -cost_of_transport`` (minus: minimized)."""
     return f"{SPEED_METRIC}, -{COST_METRIC}" if is_multi_objective(opt) else SPEED_METRIC
 
 
-def ax_bounds(opt: DictConfig) -> list[str]:
+def ax_bounds(opt: OptimizerConfig) -> list[str]:
     """``optimizer.min_speed_cm_s`` and ``max_cost_of_transport`` as outcome constraints; on objectives,
     Ax makes them the front's objective thresholds (the hypervolume's reference point)."""
     if opt.min_speed_cm_s is None:
         return []
     return [
-        f"{SPEED_METRIC} >= {float(opt.min_speed_cm_s)}",
-        f"{COST_METRIC} <= {float(opt.max_cost_of_transport)}",
+        f"{SPEED_METRIC} >= {opt.min_speed_cm_s}",
+        f"{COST_METRIC} <= {opt.max_cost_of_transport}",
     ]
 
 

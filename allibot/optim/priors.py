@@ -18,8 +18,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf
-
+from allibot.config.schema import GaitConfig, OptimizerConfig
 from allibot.core.errors import ConfigError
 from allibot.core.logs import adopt_library_loggers
 from allibot.record.results import (
@@ -86,11 +85,9 @@ def load_prior(
     return PriorPoints(tuple(found), tuple(xs), tuple(ys))
 
 
-def prior_of(cfg: DictConfig) -> PriorPoints | None:
-    """``load_prior`` for a composed config."""
-    opt = cfg.optimizer
-    space = OmegaConf.to_container(cfg.gait.search_space, resolve=True)
-    return load_prior(opt.prior, cfg.gait.name, space, cfg.tracking.uri) if opt.prior is not None else None
+def prior_of(opt: OptimizerConfig, gait: GaitConfig, tracking_uri: str | None) -> PriorPoints | None:
+    """``load_prior`` of ``optimizer.prior`` for this gait and search space."""
+    return load_prior(opt.prior, gait.name, gait.search_space, tracking_uri) if opt.prior is not None else None
 
 
 def describe_prior(prior: Prior) -> str:

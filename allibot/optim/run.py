@@ -14,27 +14,27 @@ recommends and confirms a gait per slope instead of one best (docs/optimizer.md,
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
 
 from allibot.backends.base import Observation
-from allibot.config.compose import load_saved_config
-from allibot.config.schema import context_schedule, recorded_optimizer
-from allibot.config.validate import validate
+from allibot.config.compose import config_yaml
+from allibot.config.preflight import load_checked_config
+from allibot.config.schema import AllibotConfig
 from allibot.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
 from allibot.core.progress import Progress, format_params, format_speed
 from allibot.env.episode import EpisodeResult, task_from
 from allibot.env.experiment import Experiment, PointResult
 from allibot.optim.ax_loop import AxLoop
-from allibot.optim.context import recommended_slopes, slope_for
+from allibot.optim.context import context_schedule, recommended_slopes, slope_for
 from allibot.optim.interrupts import DeferredInterrupts
 from allibot.optim.pareto import describe_front
 from allibot.optim.priors import absolute_sources, describe_prior, prior_of
 from allibot.optim.record import RunRecord
+from allibot.optim.settings import parent_run, recorded_optimizer
 from allibot.record.results import (
     CONFIG_FILE,
     GP_GENERATOR,
@@ -43,7 +43,6 @@ from allibot.record.results import (
     Confirmation,
     ContextRecommendation,
     ContextResult,
-    Header,
     OptimizationResult,
     PointSummary,
     Prior,
@@ -67,12 +66,11 @@ def reached(point: PointSummary | Best) -> str:
 
 
 class Optimization:
-    def __init__(self, cfg: DictConfig, run_dir: Path, progress: Progress, sweep: str | None) -> None:
+    def __init__(self, cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str | None) -> None:
         self.resumed = cfg.resume is not None
         if self.resumed:
             run_dir = Path(cfg.resume).resolve()
-            cfg = load_saved_config(run_dir / CONFIG_FILE)
-            validate(cfg)
+            cfg = load_checked_config(run_dir / CONFIG_FILE)
         # The store first: a tracking.uri that cannot be used stops here, before any file is written.
         # A tracking server lost later is said once and caught up with: the record is the truth.
         self.tracker = MlflowTracker(
@@ -86,38 +84,40 @@ class Optimization:
         self.live_page = LivePage(self.live, int(cfg.tracking.live_port)) if cfg.tracking.live else None
         if cfg.optimizer.prior is not None and not self.resumed:
             cfg.optimizer.prior = absolute_sources(cfg.optimizer.prior)  # found again on resume, from anywhere
-        self.prior = prior_of(cfg)
+        self.prior = prior_of(cfg.optimizer, cfg.gait, cfg.tracking.uri)
         if self.resumed:
             self.record = RunRecord.load(run_dir)
         else:
             run_dir.mkdir(parents=True, exist_ok=True)
-            (run_dir / CONFIG_FILE).write_text(OmegaConf.to_yaml(cfg, resolve=True))
+            (run_dir / CONFIG_FILE).write_text(config_yaml(cfg))
             self.record = RunRecord.start(
                 run_dir,
-                Header.from_config(cfg),
+                cfg.header(),
                 optimizer=recorded_optimizer(cfg.optimizer),
-                search_space=OmegaConf.to_container(cfg.gait.search_space, resolve=True),
+                search_space=cfg.gait.search_space,
             )
             if self.prior is not None:
                 self.result.prior = Prior(list(self.prior.sources), len(self.prior.y))
             if cfg.optimizer.context is not None:
                 self.result.context = ContextResult(
-                    str(cfg.optimizer.context),
+                    cfg.optimizer.context.value,
                     [float(v) for v in cfg.optimizer.context_range],
                     context_schedule(cfg.optimizer),
                 )
         self.cfg, self.run_dir, self.progress, self.sweep = cfg, run_dir, progress, sweep
         self.budget = int(cfg.optimizer.max_evaluations)
         self.repeats = int(cfg.optimizer.repeats)
-        self.experiment = Experiment(cfg)
+        self.experiment = Experiment.of(cfg)
         # optimizer.context=slope: an engine per slope, built when a trial first runs there; the
         # baseline's slope (cfg.slope) is the one above.
         self._experiments: dict[float, Experiment] = {float(cfg.slope): self.experiment}
-        self.ax = AxLoop(cfg, self.prior)
+        self.ax = AxLoop.of(cfg, self.prior)
         self._current: tuple[Trial | None, str | None] | None = None  # the point being measured
         self._doing = "starting"  # what the loop is doing, for the one-line error
         self.interrupts = DeferredInterrupts()
-        self.mirror = RecordMirror(self.tracker, self.result, self.record.save, cfg, run_dir, sweep)
+        self.mirror = RecordMirror(
+            self.tracker, self.result, self.record.save, parent_run(cfg), cfg.gait.params, run_dir, sweep
+        )
         self.tracker.guard.catch_up = lambda: str(self.mirror.sync(live=True))
 
     @property
@@ -397,9 +397,7 @@ class Optimization:
         """The engines for a slope (None: the run's own): built once, through the backend factory."""
         slope = float(self.cfg.slope) if slope_deg is None else float(slope_deg)
         if slope not in self._experiments:
-            cfg = copy.deepcopy(self.cfg)
-            cfg.slope = slope
-            self._experiments[slope] = Experiment(cfg)
+            self._experiments[slope] = Experiment.of(dataclasses.replace(self.cfg, slope=slope))
         return self._experiments[slope]
 
     def _recommended(self) -> tuple[str, dict[str, float]] | None:
@@ -561,6 +559,6 @@ def describe_recommendation(recommendation: ContextRecommendation) -> str:
 
 
 def run_optimize(
-    cfg: DictConfig, run_dir: Path, sweep: str | None = None, progress: Progress | None = None
+    cfg: AllibotConfig, run_dir: Path, sweep: str | None = None, progress: Progress | None = None
 ) -> OptimizationResult:
     return Optimization(cfg, run_dir, progress or Progress(), sweep).run()

@@ -21,21 +21,24 @@ from botorch.acquisition import (
 from botorch.acquisition.multi_objective.logei import qLogNoisyExpectedHypervolumeImprovement
 from botorch.models import SingleTaskGP
 
-from allibot.config.schema import ACQUISITIONS, MULTI_OBJECTIVE_ACQUISITION, STRATEGIES
+from allibot.config.schema import Acquisition, Incumbent, OptimizerConfig, Strategy
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 from allibot.optim.kernel import kernel_options
+from allibot.optim.objectives import is_multi_objective
 from allibot.optim.prior_gp import PriorGP
 from allibot.optim.priors import PriorPoints
 from allibot.record.results import GP_GENERATOR, SOBOL_GENERATOR
 
 ACQUISITION_CLASSES = {
-    "ei_plus": LogExpectedImprovement,
-    "ei_per_second_plus": LogExpectedImprovement,  # divided by the predicted cost in ExpectedImprovementPlus
-    "ei": LogExpectedImprovement,
-    "nei": qLogNoisyExpectedImprovement,
-    "ucb": UpperConfidenceBound,
-    "pi": ProbabilityOfImprovement,
+    Acquisition.ei_plus: LogExpectedImprovement,
+    # divided by the predicted cost in ExpectedImprovementPlus
+    Acquisition.ei_per_second_plus: LogExpectedImprovement,
+    Acquisition.ei: LogExpectedImprovement,
+    Acquisition.nei: qLogNoisyExpectedImprovement,
+    Acquisition.ucb: UpperConfidenceBound,
+    Acquisition.pi: ProbabilityOfImprovement,
 }
+ACQUISITIONS = tuple(Acquisition)
 # Ax's JSON store knows only some BoTorch classes: without these, saving the experiment
 # at the end of a run that had a UCB or PI trial failed.
 assert tuple(ACQUISITION_CLASSES) == ACQUISITIONS  # the names the config accepts, each implemented
@@ -47,11 +50,17 @@ register_model(PriorGP)  # likewise for the GP with a prior (optimizer.prior)
 register_acquisition_function(qLogNoisyExpectedHypervolumeImprovement)
 
 
-PLUS_ACQUISITIONS = ("ei_plus", "ei_per_second_plus")  # with MATLAB's over-exploitation rule
-PER_SECOND = "ei_per_second_plus"  # EI per predicted second of evaluation, the costs from AxLoop
+PLUS_ACQUISITIONS = (Acquisition.ei_plus, Acquisition.ei_per_second_plus)  # with MATLAB's over-exploitation rule
+PER_SECOND = Acquisition.ei_per_second_plus  # EI per predicted second of evaluation, the costs from AxLoop
+MULTI_OBJECTIVE_ACQUISITION = "qlognehvi"  # with two objectives, in place of optimizer.acquisition
 
 # The generation nodes' names, as the record's trials show them.
 SOBOL_NODE, GP_NODE = SOBOL_GENERATOR, GP_GENERATOR
+
+
+def acquisition_in_use(opt: OptimizerConfig) -> str:
+    """What chooses the GP's points: ``optimizer.acquisition``, or qLogNEHVI with two objectives."""
+    return MULTI_OBJECTIVE_ACQUISITION if is_multi_objective(opt) else opt.acquisition.value
 
 
 def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:
@@ -82,7 +91,7 @@ def gp_node(
     acquisition: str,
     dims: int,
     exploration_ratio: float,
-    incumbent: str = "posterior_mean",
+    incumbent: Incumbent = Incumbent.posterior_mean,
     priors: bool = True,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
@@ -125,7 +134,7 @@ def gp_node(
         kwargs["acquisition_class"] = ExpectedImprovementPlus
         kwargs["acquisition_options"] = {
             "exploration_ratio": exploration_ratio,
-            "incumbent": incumbent,
+            "incumbent": str(incumbent),  # Ax saves the options with the experiment: plain JSON
             "per_second": acquisition == PER_SECOND,
         }
     return GenerationNode(
@@ -138,29 +147,29 @@ def gp_node(
 
 
 def build_strategy(
-    strategy: str,
+    strategy: Strategy,
     acquisition: str,
     n_seed: int,
     dims: int,
     seed: int,
     exploration_ratio: float,
-    incumbent: str = "posterior_mean",
+    incumbent: Incumbent = Incumbent.posterior_mean,
     priors: bool = True,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
 ) -> GenerationStrategy:
     """``strategy``: ``bo`` (Sobol then GP), ``sobol`` or ``random`` (the comparison baselines)."""
-    if strategy == "bo":
+    if strategy == Strategy.bo:
         gp = gp_node(acquisition, dims, exploration_ratio, incumbent, priors, prior, bounds)
         nodes = [sobol_node(n_seed, seed, then=GP_NODE), gp]
         return GenerationStrategy(name=f"Sobol+GP:{acquisition}", nodes=nodes)
-    if strategy == "sobol":
+    if strategy == Strategy.sobol:
         return GenerationStrategy(name="Sobol", nodes=[sobol_node(n_seed, seed, then=None)])
-    if strategy == "random":
+    if strategy == Strategy.random:
         node = GenerationNode(
             name="Random",
             generator_specs=[GeneratorSpec(generator_enum=Generators.UNIFORM, generator_kwargs={"seed": seed})],
             should_deduplicate=True,
         )
         return GenerationStrategy(name="Random", nodes=[node])
-    raise ValueError(f"optimizer.strategy: '{strategy}' is unknown; allowed: {', '.join(STRATEGIES)}")
+    raise ValueError(f"optimizer.strategy: '{strategy}' is unknown; allowed: {', '.join(Strategy)}")

@@ -17,8 +17,6 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from omegaconf import DictConfig
-
 RESULT_FILE = "result.json"
 # The generators a trial may name (Trial.generator); the optimizer's nodes carry these names.
 SOBOL_GENERATOR, GP_GENERATOR = "Sobol", "GP"
@@ -51,10 +49,6 @@ class Header:
     slope_deg: float
     gait: str
     seed: int
-
-    @classmethod
-    def from_config(cls, cfg: DictConfig) -> Header:
-        return cls(cfg.mode, cfg.backend.name, cfg.terrain.name, float(cfg.slope), cfg.gait.name, int(cfg.seed))
 
 
 @dataclass(kw_only=True)

@@ -106,7 +106,7 @@ COLORS = {"red": (0.9, 0.1, 0.1, 1.0), "green": (0.1, 0.8, 0.1, 1.0)}
 
 
 def build_geometry(robot) -> RobotGeometry:
-    """From a ``RobotConfig`` (or its DictConfig) to frames, sizes and limits."""
+    """From a ``RobotConfig`` to frames, sizes and limits."""
     links_cfg = list(robot.links)
     names = [link.name for link in links_cfg]
     if len(names) != 5 or names[1] != "front_torso":
@@ -118,7 +118,7 @@ def build_geometry(robot) -> RobotGeometry:
     gap = robot.joint_gap
     z_link = leg.shank_length + leg.foot_radius - leg.foot_preload
     wheel_r = robot.wheel.radius
-    mass = float(robot.mass_scale)  # every mass below is scaled by it
+    mass = robot.mass_scale  # every mass below is scaled by it
 
     def wheels_of(cfg, center_x: float) -> tuple[np.ndarray, ...]:
         return tuple(np.array([center_x, y, wheel_r - z_link]) for y in cfg.wheels)
@@ -214,7 +214,7 @@ def build_geometry(robot) -> RobotGeometry:
         wheel_radius=wheel_r,
         wheel_mass=robot.wheel.mass * mass,
         wheel_damping=robot.wheel.axle_damping,
-        foot_grip=float(leg.foot_grip),
+        foot_grip=leg.foot_grip,
         servo={
             "stall_torque_nm": robot.servo.stall_torque_nm,
             "max_speed_deg_s": robot.servo.max_speed_deg_s,

@@ -19,19 +19,23 @@ tracks them as an MLflow run tagged ``mode=calibrate`` and with the data's run.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
-from allibot.config.compose import compose_config
+from allibot.config.compose import load_config, value_at, with_value
+from allibot.config.schema import AllibotConfig
 from allibot.core.errors import ConfigError
 from allibot.core.progress import Progress
 from allibot.env.experiment import Experiment
+from allibot.gait.checks import pattern_class
 from allibot.record.results import write_json_atomic
 from allibot.sim2real.measurements import Measurement, load_measurements
 
@@ -76,46 +80,46 @@ def msle(measured: list[float], predicted: list[float]) -> float:
 
 
 class Simulator:
-    """The configured simulator, asked to predict measured points for given key values."""
+    """The configured simulator, asked to predict measured points for given key values.
 
-    def __init__(self, cfg: DictConfig, workers: int = 1) -> None:
+    It is given the whole config: a point moves it to another terrain, slope or gait, and a fit
+    sets any numeric key of it."""
+
+    def __init__(self, cfg: AllibotConfig, workers: int = 1) -> None:
         self.cfg = cfg
-        self.repeats = int(cfg.optimizer.repeats)
-        self.workers = max(1, int(workers))
+        self.repeats = cfg.optimizer.repeats
+        self.workers = max(1, workers)
         self.pool = None  # the worker processes, started at the first parallel prediction
-        self._composed: dict[tuple[str | None, str | None], dict[str, DictConfig]] = {}
+        self._composed: dict[tuple[str | None, str | None], dict[str, Any]] = {}
 
     def check(self, points: list[Measurement]) -> None:
         """Every point names only parameters its gait has (one line naming the first that does not)."""
-        from hydra.utils import get_class
-
         for point in points:
             gait = self.config_for({}, point).gait
-            allowed = get_class(gait.pattern._target_).param_names
+            allowed = pattern_class(gait.pattern["_target_"]).param_names
             if unknown := [name for name in point.params if name not in allowed]:
                 raise ConfigError(
                     f"calibrate.data: {point.source}: '{unknown[0]}' is not a {gait.name} parameter; "
                     f"allowed: {', '.join(allowed)}"
                 )
 
-    def config_for(self, values: Mapping[str, float], point: Measurement) -> DictConfig:
+    def config_for(self, values: Mapping[str, float], point: Measurement) -> AllibotConfig:
         """The run's config, moved to where the point ran, with ``values`` set."""
-        cfg = self.cfg.copy()
-        for group, node in self._groups(point.terrain, point.gait).items():
-            cfg[group] = node
+        moved = dict(self._groups(point.terrain, point.gait))
         if point.slope_deg is not None:
-            cfg.slope = float(point.slope_deg)
+            moved["slope"] = float(point.slope_deg)
+        cfg = dataclasses.replace(self.cfg, **moved)
         for key, value in values.items():
-            OmegaConf.update(cfg, key, float(value), merge=False)
+            cfg = with_value(cfg, key, float(value))
         return cfg
 
-    def _groups(self, terrain: str | None, gait: str | None) -> dict[str, DictConfig]:
-        """The terrain and gait config nodes a point names, composed once per place (every fit asks again)."""
+    def _groups(self, terrain: str | None, gait: str | None) -> dict[str, Any]:
+        """The terrain and gait sections a point names, composed once per place (every fit asks again)."""
         key = (terrain, gait)
         if key not in self._composed:
             named = {group: name for group, name in (("terrain", terrain), ("gait", gait)) if name}
-            composed = compose_config([f"{group}={name}" for group, name in named.items()]) if named else None
-            self._composed[key] = {group: composed[group] for group in named}
+            composed = load_config([f"{group}={name}" for group, name in named.items()]) if named else None
+            self._composed[key] = {group: getattr(composed, group) for group in named}
         return self._composed[key]
 
     def predict(self, values: Mapping[str, float], points: list[Measurement]) -> list[float]:
@@ -160,12 +164,9 @@ class Simulator:
             self.pool = None
 
 
-def simulate_share(cfg: DictConfig, points: list[dict[str, float]], repeats: int) -> list[float]:
+def simulate_share(cfg: AllibotConfig, points: list[dict[str, float]], repeats: int) -> list[float]:
     """Mean speed of each parameter point in one place (one engine built), in order."""
-    from allibot.config.schema import register_resolvers
-
-    register_resolvers()  # in a worker process, for the config's interpolations
-    experiment = Experiment(cfg, workers=1)  # the calibration's own workers share the cores out
+    experiment = Experiment.of(cfg, workers=1)  # the calibration's own workers share the cores out
     try:
         means = [
             experiment.evaluate_point(experiment.params_with(p), repeats, point=0).mean_speed_cm_s for p in points
@@ -260,25 +261,25 @@ def held_out_indices(n: int, hold_out: float, seed: int) -> list[int]:
     return sorted(np.random.default_rng(seed).permutation(n)[:count].tolist())
 
 
-def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = None) -> dict:
+def run_calibrate(cfg: AllibotConfig, run_dir: Path, progress: Progress | None = None) -> dict:
     from allibot.tracking.mlflow_tracker import MlflowTracker
     from allibot.tracking.plots import calibration_plot
     from allibot.tracking.store import resolve_uri
 
     progress = progress or Progress()
     cal = cfg.calibrate
-    points, data_run = load_measurements(str(cal.data))  # bad data stops here, before anything is written
-    simulator = Simulator(cfg, workers=int(cal.workers) or os.cpu_count() or 1)
+    points, data_run = load_measurements(cal.data)  # bad data stops here, before anything is written
+    simulator = Simulator(cfg, workers=cal.workers or os.cpu_count() or 1)
     simulator.check(points)
     tracker = MlflowTracker(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
-    held = held_out_indices(len(points), float(cal.hold_out), int(cfg.seed))
+    held = held_out_indices(len(points), cal.hold_out, cfg.seed)
     fit_points = [p for i, p in enumerate(points) if i not in held]
     out = [points[i] for i in held]
     keys = list(cal.fit) if cal.fit else list(cal.parameters)
-    bounds = {k: (float(cal.parameters[k][0]), float(cal.parameters[k][1])) for k in keys}
-    nominal = {k: float(OmegaConf.select(cfg, k)) for k in keys}
+    bounds = {k: (cal.parameters[k][0], cal.parameters[k][1]) for k in keys}
+    nominal = {k: float(value_at(cfg, k)) for k in keys}  # an int key fits as a float
     run_dir.mkdir(parents=True, exist_ok=True)
-    tags = {"mode": "calibrate", "backend": cfg.backend.name, "robot": cfg.robot.name, "data": str(cal.data)}
+    tags = {"mode": "calibrate", "backend": cfg.backend.name, "robot": cfg.robot.name, "data": cal.data}
     if data_run:
         tags["data_run"] = data_run  # the run whose trials were fitted
     params = {f"calibrate.{k}": list(b) for k, b in bounds.items()}
@@ -304,9 +305,9 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
             fit_points,
             bounds,
             nominal,
-            int(cal.evaluations),
-            int(cal.seed_points),
-            int(cfg.seed),
+            cal.evaluations,
+            cal.seed_points,
+            cfg.seed,
             on_fit,
         )
         best_values, best_predictions, trials, before = (
@@ -325,12 +326,12 @@ def run_calibrate(cfg: DictConfig, run_dir: Path, progress: Progress | None = No
         "configured": nominal,
         "bounds": {k: list(b) for k, b in bounds.items()},
         "at_bounds": at_bounds,
-        "data": str(cal.data),
+        "data": cal.data,
         "data_run": data_run,
         "backend": cfg.backend.name,
         "robot": cfg.robot.name,
         "repeats": simulator.repeats,
-        "seed": int(cfg.seed),
+        "seed": cfg.seed,
         "before": asdict(score(measured, before)),
         "after": asdict(score(measured, best_predictions)),
         "points": [_point(*row, held_out=False) for row in zip(fit_points, before, best_predictions, strict=True)]

@@ -30,6 +30,7 @@ def sync_run(run_dir: Path, tracking_uri: str | None) -> str:
     """One optimization mirrored; returns the line that says what was done."""
     from allibot.config.compose import load_saved_config
     from allibot.optim.record import RunRecord
+    from allibot.optim.settings import parent_run
     from allibot.tracking.mirror import RecordMirror
     from allibot.tracking.mlflow_tracker import MlflowTracker
     from allibot.tracking.store import resolve_uri
@@ -38,7 +39,7 @@ def sync_run(run_dir: Path, tracking_uri: str | None) -> str:
     tracker = MlflowTracker(tracking_uri or resolve_uri(cfg.tracking.uri), cfg.tracking.experiment)
     record = RunRecord.load(run_dir)
     sweep = str(run_dir.parent) if (run_dir.parent / MULTIRUN_FILE).exists() else None
-    mirror = RecordMirror(tracker, record.result, record.save, cfg, run_dir, sweep)
+    mirror = RecordMirror(tracker, record.result, record.save, parent_run(cfg), cfg.gait.params, run_dir, sweep)
     # A record left running (a killed process) may be resumed: leave its open runs to the resume.
     report = mirror.sync(live=record.result.status == "running")
     return f"{run_dir}: {report}; MLflow run {record.result.mlflow_run_id} in {tracker.uri}"

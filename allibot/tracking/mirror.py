@@ -15,10 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
-
 from allibot.config.compose import CONF_DIR
-from allibot.config.schema import acquisition_in_use, recorded_optimizer
 from allibot.record.results import (
     Baseline,
     Confirmation,
@@ -104,6 +101,16 @@ class SyncReport:
         return f"created {self.created} run(s), closed {self.closed}"
 
 
+@dataclass(frozen=True)
+class ParentRun:
+    """What an optimization's parent run is named and given from its config: tags and parameters
+    (``allibot.optim.settings.parent_run``); the mirror adds where and when it ran."""
+
+    name: str
+    tags: dict[str, str]
+    params: dict[str, Any]
+
+
 @dataclass
 class Point:
     """A measured point of the record as one child run."""
@@ -115,54 +122,36 @@ class Point:
 
 
 class RecordMirror:
+    """``gait_params``: the gait's fixed parameters, which every child run logs besides its tuned ones."""
+
     def __init__(
         self,
         tracker: MlflowTracker,
         result: OptimizationResult,
         save: Callable[[], None],
-        cfg: DictConfig,
+        parent: ParentRun,
+        gait_params: dict[str, float],
         run_dir: Path,
         sweep: str | None,
     ) -> None:
         self.tracker, self.result, self.save = tracker, result, save
-        self.cfg, self.run_dir, self.sweep = cfg, run_dir, sweep
-        self.fixed_params = {k: float(v) for k, v in OmegaConf.to_container(cfg.gait.params, resolve=True).items()}
+        self.parent, self.run_dir, self.sweep = parent, run_dir, sweep
+        self.fixed_params = dict(gait_params)
 
     def params_with(self, tuned: dict[str, float]) -> dict[str, float]:
         return {**self.fixed_params, **tuned}
 
     # The parent -----------------------------------------------------------------------
     def start_parent(self, **extra_tags: str) -> str | None:
-        cfg = self.cfg
-        budget = int(cfg.optimizer.max_evaluations)
         tags = {
-            "backend": cfg.backend.name,
-            "terrain": cfg.terrain.name,
-            "slope_deg": str(cfg.slope),
-            "gait": cfg.gait.name,
-            "optimizer": cfg.optimizer.name,
-            "acquisition": acquisition_in_use(cfg.optimizer),
-            "objectives": ",".join(cfg.optimizer.objectives),
-            **({"context": str(cfg.optimizer.context)} if cfg.optimizer.context is not None else {}),
+            **self.parent.tags,
             "git_commit": git_commit(),
             "run_dir": str(self.run_dir),
             "mode": "optimize",
             **({"sweep": self.sweep} if self.sweep else {}),
             **extra_tags,
         }
-        name = f"{cfg.gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{cfg.optimizer.name}-K{budget}-seed{cfg.seed}"
-        params: dict[str, Any] = {
-            **{f"optimizer.{k}": v for k, v in recorded_optimizer(cfg.optimizer).items()},
-            **{f"baseline.{k}": v for k, v in self.fixed_params.items()},
-            **{f"search_space.{k}": list(v) for k, v in cfg.gait.search_space.items()},
-            "seed": cfg.seed,
-            "slope_deg": cfg.slope,
-            "terrain": cfg.terrain.name,
-            "backend": cfg.backend.name,
-            "gait": cfg.gait.name,
-            "goal_distance_m": cfg.task.goal_distance_m,
-        }
-        return self.tracker.start_parent(name, tags, params)
+        return self.tracker.start_parent(self.parent.name, tags, self.parent.params)
 
     def finish_parent(self) -> None:
         best, front = self.result.best, self.result.pareto_front

@@ -1,0 +1,62 @@
+"""The optimizer settings as the record keeps them, and the parent run MLflow shows for a config."""
+
+from __future__ import annotations
+
+import dataclasses
+from enum import Enum
+from typing import Any
+
+from allibot.config.schema import AllibotConfig, OptimizerConfig
+from allibot.optim.strategy import acquisition_in_use
+from allibot.tracking.mirror import ParentRun
+
+CONTEXT_KEYS = ("context", "context_range", "context_schedule")  # left out of a run without a context
+
+
+def plain(value: Any) -> Any:
+    """``value`` with every Enum member replaced by its value, in lists and dicts too."""
+    if isinstance(value, Enum):
+        return value.value
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    return value
+
+
+def recorded_optimizer(opt: OptimizerConfig) -> dict[str, Any]:
+    """The optimizer settings as the record and the MLflow parent keep them, in plain values: without
+    a context, the context keys are left out."""
+    settings = plain(dataclasses.asdict(opt))
+    if settings["context"] is None:
+        for key in CONTEXT_KEYS:
+            del settings[key]
+    return settings
+
+
+def parent_run(cfg: AllibotConfig) -> ParentRun:
+    """The optimization's parent run: its name, the tags and the parameters its config gives it."""
+    opt, gait = cfg.optimizer, cfg.gait
+    tags = {
+        "backend": cfg.backend.name,
+        "terrain": cfg.terrain.name,
+        "slope_deg": str(cfg.slope),
+        "gait": gait.name,
+        "optimizer": opt.name,
+        "acquisition": acquisition_in_use(opt),
+        "objectives": ",".join(plain(opt.objectives)),
+        **({"context": opt.context.value} if opt.context is not None else {}),
+    }
+    name = f"{gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{opt.name}-K{opt.max_evaluations}-seed{cfg.seed}"
+    params: dict[str, Any] = {
+        **{f"optimizer.{k}": v for k, v in recorded_optimizer(opt).items()},
+        **{f"baseline.{k}": v for k, v in gait.params.items()},
+        **{f"search_space.{k}": list(v) for k, v in gait.search_space.items()},
+        "seed": cfg.seed,
+        "slope_deg": cfg.slope,
+        "terrain": cfg.terrain.name,
+        "backend": cfg.backend.name,
+        "gait": gait.name,
+        "goal_distance_m": cfg.task.goal_distance_m,
+    }
+    return ParentRun(name, tags, params)
