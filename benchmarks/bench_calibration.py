@@ -29,10 +29,10 @@ import time
 import warnings
 
 import numpy as np
-from omegaconf import OmegaConf
 from scipy.stats import qmc
 
-from allibot.config import compose_config
+from allibot.config import load_config
+from allibot.config.compose import value_at
 from allibot.sim2real.calibration import Simulator, fit, score, simulate_share
 from allibot.sim2real.measurements import Measurement
 
@@ -53,7 +53,7 @@ def sobol_points(n: int, search_space: dict, seed: int) -> list[dict[str, float]
 
 def measure(overrides: list[str], points: list[dict[str, float]], repeats: int) -> list[Measurement]:
     """The stand-in's mean speed at each point (seeds as ``mode=evaluate``'s)."""
-    speeds = simulate_share(compose_config([*TASK, *overrides]), points, repeats)
+    speeds = simulate_share(load_config([*TASK, *overrides]), points, repeats)
     return [
         Measurement(p, v, runs=repeats, source=f"sobol {k}")
         for k, (p, v) in enumerate(zip(points, speeds, strict=True))
@@ -87,12 +87,12 @@ def main() -> None:
     if unknown:
         parser.error(f"unknown stand-in: {', '.join(unknown)}; allowed: {', '.join(STAND_INS)}")
 
-    model_cfg = compose_config([*TASK, f"optimizer.repeats={args.repeats}", f"seed={args.seed}"])
+    model_cfg = load_config([*TASK, f"optimizer.repeats={args.repeats}", f"seed={args.seed}"])
     space = {k: list(v) for k, v in model_cfg.gait.search_space.items()}
     fit_params = sobol_points(args.fit_points, space, FIT_SEED)
     held_params = sobol_points(args.held_out, space, HELD_OUT_SEED)
     bounds = {k: (float(lo), float(hi)) for k, (lo, hi) in model_cfg.calibrate.parameters.items()}
-    nominal = {k: float(OmegaConf.select(model_cfg, k)) for k in bounds}
+    nominal = {k: float(value_at(model_cfg, k)) for k in bounds}
     model = Simulator(model_cfg)
     print(
         f"model: nominal robot on MuJoCo; 5-D trot; {args.fit_points} fit points, {args.held_out} held out, "

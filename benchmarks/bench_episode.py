@@ -25,7 +25,7 @@ from pathlib import Path
 import mujoco
 import pybullet
 
-from allibot.config import compose_config
+from allibot.config import load_config
 from allibot.env.episode import run_episode, steering_for
 from allibot.env.experiment import Experiment
 
@@ -86,7 +86,7 @@ REPLAY = {"mujoco": replay_mujoco, "pybullet": replay_pybullet}
 
 
 def measure(name: str, episodes: int) -> None:
-    exp = Experiment(compose_config(["mode=evaluate", f"backend={name}", "optimizer.workers=1"]))
+    exp = Experiment.of(load_config(["mode=evaluate", f"backend={name}", "optimizer.workers=1"]))
     dt = float(exp.cfg.backend.timestep)
     steps_per_tick = round(1 / exp.task.control_hz / dt)
     sim_time = wall = raw_wall = nstep_wall = 0.0

@@ -68,7 +68,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from scipy.stats import qmc
 
-from allibot.config import compose_config
+from allibot.config import load_config
 from allibot.core.progress import Progress
 from allibot.env.experiment import Experiment
 from allibot.optim.ax_private import refit_current_node
@@ -122,9 +122,9 @@ class SimulatorObjective:
 
     def __init__(self, overrides: list[str], seed: int, confirm: int) -> None:
         self.overrides = [*overrides, f"seed={seed}"]
-        cfg = compose_config(self.overrides)
-        self.experiment = Experiment(cfg)
-        self.repeats = int(cfg.optimizer.repeats)
+        cfg = load_config(self.overrides)
+        self.experiment = Experiment.of(cfg)
+        self.repeats = cfg.optimizer.repeats
         self.seed, self.confirm, self.calls = seed, confirm, 0
 
     def speed(self, point: Point, repeats: int, index: int) -> float:
@@ -178,7 +178,7 @@ class Task:
     def bounds(self) -> Bounds:
         if self.overrides is None:
             return {f"x{i}": (0.0, 1.0) for i in (1, 2, 3)}
-        space = compose_config(self.overrides).gait.search_space
+        space = load_config(self.overrides).gait.search_space
         return {name: (float(lo), float(hi)) for name, (lo, hi) in space.items()}
 
     def objective(self, seed: int, confirm: int) -> Objective:
@@ -236,7 +236,7 @@ def project(
     if objective.overrides is None:
         return _project_strategy(objective, bounds, budget, seed, acquisition, settings)
     run_dir = Path(tempfile.mkdtemp(dir=SCRATCH))
-    cfg = compose_config(
+    cfg = load_config(
         [
             *objective.overrides,
             f"optimizer.acquisition={acquisition}",
@@ -255,9 +255,9 @@ def project(
 def _project_strategy(
     objective: Objective, bounds: Bounds, budget: int, seed: int, acquisition: str, settings: tuple[str, ...]
 ) -> Run:
-    opt = compose_config(list(settings)).optimizer  # the defaults (K_S = 3, t_σ 0.5) unless --set
+    opt = load_config(list(settings)).optimizer  # the defaults (K_S = 3, t_σ 0.5) unless --set
     strategy = build_strategy(
-        "bo", acquisition, int(opt.seed_points), len(bounds), seed, float(opt.exploration_ratio), opt.incumbent
+        "bo", acquisition, opt.seed_points, len(bounds), seed, opt.exploration_ratio, opt.incumbent
     )
     return _ax_loop(objective, bounds, budget, seed, strategy, noise_sd=HARTMANN_NOISE)
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import qmc
 
-from allibot.config import compose_config
+from allibot.config import load_config
 from allibot.core.progress import Progress
 from allibot.env.experiment import Experiment
 from allibot.optim.run import run_optimize
@@ -41,8 +41,8 @@ class Quiet(Progress):
 
 
 def reference_speed(points: int, repeats: int) -> tuple[float, dict[str, float]]:
-    cfg = compose_config(["mode=evaluate", f"optimizer.repeats={repeats}"])
-    exp = Experiment(cfg)
+    cfg = load_config(["mode=evaluate", f"optimizer.repeats={repeats}"])
+    exp = Experiment.of(cfg)
     names = list(cfg.gait.search_space)
     bounds = np.array([cfg.gait.search_space[n] for n in names], float)
     unit = qmc.Sobol(d=len(names), scramble=True, seed=12345).random(points)
@@ -82,7 +82,7 @@ def main() -> None:
         uri = f"sqlite:///{Path(tmp) / 'mlflow.db'}"
         for name in args.strategies:
             for seed in range(args.seeds):
-                cfg = compose_config([*STRATEGIES[name], f"seed={seed}", f"tracking.uri={uri}"])
+                cfg = load_config([*STRATEGIES[name], f"seed={seed}", f"tracking.uri={uri}"])
                 t0 = time.perf_counter()
                 result = run_optimize(cfg, Path(tmp) / f"{name}-{seed}", progress=Quiet())
                 walls.setdefault(name, []).append(time.perf_counter() - t0)

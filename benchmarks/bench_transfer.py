@@ -79,7 +79,7 @@ from bench_peers import (  # noqa: E402
 )
 
 from allibot.config import compose_config  # noqa: E402
-from allibot.config.compose import apply_calibration  # noqa: E402
+from allibot.config.compose import apply_calibration, typed  # noqa: E402
 from allibot.optim.run import run_optimize  # noqa: E402
 from allibot.record.results import RESULT_FILE, OptimizationResult, TrialStatus, load_result  # noqa: E402
 from allibot.sim2real.calibration import run_calibrate  # noqa: E402
@@ -110,7 +110,7 @@ def optimize(overrides: list[str], name: str, calibration: str | None = None) ->
     if calibration is not None:
         cfg.calibration = calibration
         apply_calibration(cfg)
-    run_optimize(cfg, run_dir, progress=Quiet())
+    run_optimize(typed(cfg), run_dir, progress=Quiet())
     return run_dir
 
 
@@ -137,7 +137,7 @@ def make_priors(task: Task, robot: list[str], args: argparse.Namespace) -> Prior
                 f"tracking.uri=sqlite:///{SCRATCH / 'mlflow.db'}",
             ]
         )
-        fitted = run_calibrate(cfg, cal_dir, progress=Quiet())
+        fitted = run_calibrate(typed(cfg), cal_dir, progress=Quiet())
         print(f"  calibrated on {trials} robot trials + baseline: " + describe_fit(fitted))
         priors.dirs["calibrated"] = [str(optimize(base, "calibrated", str(cal_dir / "calibrated.yaml")))]
     print(f"  priors made in {time.perf_counter() - start:.0f} s")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from allibot.config import compose_config
+from allibot.config import load_config
 from allibot.env.experiment import Experiment
 
 CASES = [
@@ -25,7 +25,7 @@ BACKENDS = ("mujoco", "pybullet")
 
 
 def cell(overrides: list[str], backend: str, repeats: int) -> str:
-    exp = Experiment(compose_config([f"backend={backend}", *overrides]))
+    exp = Experiment.of(load_config([f"backend={backend}", *overrides]))
     point = exp.evaluate_point(exp.baseline_params, repeats, point=0)
     exp.close()
     statuses = {e.status for e in point.episodes}

@@ -2,10 +2,10 @@ from __future__ import annotations
 
 import pytest
 
-from allibot.config import compose_config
+from allibot.config import load_config
 
 
 @pytest.fixture
 def compose():
-    """Compose the project config with overrides, as the command line would."""
-    return lambda *overrides: compose_config(list(overrides))
+    """The project config with overrides, typed, as the command line hands it on."""
+    return lambda *overrides: load_config(list(overrides))

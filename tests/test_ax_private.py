@@ -74,7 +74,7 @@ def test_the_models_best_has_seen_the_last_trial(compose):
     from allibot.optim.ax_loop import AxLoop
     from allibot.record.results import PointSummary
 
-    loop = AxLoop(compose("optimizer.max_evaluations=12"))
+    loop = AxLoop.of(compose("optimizer.max_evaluations=12"))
     center = {"A_K": 22.5, "A_B": 22.5, "T": 4.5}
 
     def speed(p: dict[str, float]) -> float:  # a smooth bowl, 6 cm/s at the centre of the box
@@ -105,7 +105,7 @@ def test_a_replayed_record_recommends_what_the_run_recommended(compose):
     from allibot.record.results import PointSummary, Trial, TrialStatus
 
     cfg = compose("optimizer.max_evaluations=7")
-    loop = AxLoop(cfg)
+    loop = AxLoop.of(cfg)
     baseline = PointSummary(params={"A_K": 20.0, "A_B": 20.0, "T": 4.5}, mean_speed_cm_s=4.0, sem_cm_s=0.05)
     loop.attach_baseline(baseline)
     trials = []
@@ -117,7 +117,7 @@ def test_a_replayed_record_recommends_what_the_run_recommended(compose):
         loop.tell(index, trial, generator)
         trials.append(trial)
     expected = loop.best_model()
-    resumed = AxLoop(cfg)
+    resumed = AxLoop.of(cfg)
     resumed.replay(SimpleNamespace(baseline=baseline, trials=trials))
     assert resumed.strategy.current_node_name == "GP", UPGRADE_HINT
     got = resumed.best_model()

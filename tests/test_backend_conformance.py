@@ -234,12 +234,12 @@ def test_mass_scale_scales_every_mass_of_the_robot():
 
 @pytest.mark.parametrize("engine", SIM_BACKENDS)
 def test_feet_with_less_grip_trot_slower(engine):
-    from allibot.config import compose_config
+    from allibot.config import load_config
     from allibot.env.experiment import Experiment
 
     speeds = {}
     for grip in (1.0, 0.5):
-        experiment = Experiment(compose_config([f"backend={engine}", f"robot.leg.foot_grip={grip}"]))
+        experiment = Experiment.of(load_config([f"backend={engine}", f"robot.leg.foot_grip={grip}"]))
         params = experiment.params_with({"A_K": 15.0, "A_B": 30.0, "T": 4.0})
         speeds[grip] = experiment.evaluate_point(params, 1, point=0).mean_speed_cm_s
         experiment.close()
@@ -250,13 +250,13 @@ def test_feet_with_less_grip_trot_slower(engine):
 def test_a_point_on_two_workers_gives_the_runs_of_one_worker_in_order(engine):
     """``optimizer.workers``: the repeats on engines of their own, retries included, the same
     speeds and paths bit for bit and in the same order as one engine running them in turn."""
-    from allibot.config import compose_config
+    from allibot.config import load_config
     from allibot.env.experiment import Experiment
 
     runs = {}
     for workers in (1, 2):
-        cfg = compose_config([f"backend={engine}", f"optimizer.workers={workers}", "task.goal_distance_m=0.3"])
-        experiment = Experiment(cfg)
+        cfg = load_config([f"backend={engine}", f"optimizer.workers={workers}", "task.goal_distance_m=0.3"])
+        experiment = Experiment.of(cfg)
         params = experiment.params_with({"A_B": 30.0, "T": 3.0})
         point = experiment.evaluate_point(params, 3, point=1)
         experiment.close()

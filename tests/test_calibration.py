@@ -8,8 +8,8 @@ import json
 import pytest
 import yaml
 
-from allibot.config import compose_config
-from allibot.config.compose import apply_calibration
+from allibot.config import compose_config, load_config
+from allibot.config.compose import apply_calibration, typed
 from allibot.core.errors import ConfigError
 from allibot.env.experiment import Experiment
 from allibot.sim2real.calibration import Simulator, held_out_indices, keys_at_bounds, msle, score
@@ -27,7 +27,7 @@ TRUE_GRIP = 0.5
 
 def stand_in_measurements(path, grip: float) -> list[float]:
     """What a robot whose feet grip at ``grip`` measures at POINTS (one run each), as a lab's CSV."""
-    experiment = Experiment(compose_config([f"robot.leg.foot_grip={grip}", "optimizer.repeats=1"]))
+    experiment = Experiment.of(load_config([f"robot.leg.foot_grip={grip}", "optimizer.repeats=1"]))
     try:
         speeds = [experiment.evaluate_point(experiment.params_with(p), 1, point=0).mean_speed_cm_s for p in POINTS]
     finally:
@@ -74,7 +74,7 @@ def test_calibration_recovers_the_stand_ins_foot_grip_and_evaluate_reproduces_th
     cfg = compose_config(["mode=evaluate", f"calibration={run_dir / 'calibrated.yaml'}", "optimizer.repeats=1"])
     apply_calibration(cfg)
     assert cfg.robot.leg.foot_grip == pytest.approx(fitted["robot.leg.foot_grip"])
-    experiment = Experiment(cfg)
+    experiment = Experiment.of(typed(cfg))
     try:
         again = experiment.evaluate_point(experiment.params_with(POINTS[0]), 1, point=0).mean_speed_cm_s
     finally:
@@ -143,7 +143,7 @@ def test_bad_measurements_are_refused_naming_the_problem(tmp_path, content, expe
     data.write_text(content)
     with pytest.raises(ConfigError, match="^calibrate.data: ") as refused:
         points, _ = load_measurements(str(data))
-        Simulator(compose_config([])).check(points)
+        Simulator(load_config([])).check(points)
     assert expected in str(refused.value)
 
 
@@ -168,14 +168,14 @@ def test_the_thesis_tables_load_as_five_measured_points_where_they_ran():
         ("water", 0.0, "anguilliform", 15.43),
     ]
     assert points[4].params == {"A_B": 29.0, "T": 5.92}  # swimming: no knee
-    Simulator(compose_config([])).check(points)
+    Simulator(load_config([])).check(points)
 
 
 def test_predictions_are_the_same_on_one_worker_and_on_two():
     points = [Measurement(p, 1.0) for p in POINTS] + [
         Measurement({"A_B": 29.0, "T": 5.9}, 1.0, terrain="water", gait="anguilliform")
     ]
-    cfg = compose_config(["optimizer.repeats=1"])
+    cfg = load_config(["optimizer.repeats=1"])
     serial = Simulator(cfg, workers=1).predict({"robot.leg.foot_grip": 0.7}, points)
     parallel = Simulator(cfg, workers=2)
     try:

@@ -12,13 +12,13 @@ import torch
 
 from allibot.cli.evaluate import run_evaluate
 from allibot.config import compose_config
-from allibot.config.schema import context_schedule
+from allibot.config.compose import typed
 from allibot.config.validate import validate
 from allibot.core.errors import ConfigError
 from allibot.core.progress import Progress
 from allibot.env.experiment import Experiment
 from allibot.optim.ax_loop import AxLoop
-from allibot.optim.context import slope_for
+from allibot.optim.context import context_schedule, slope_for
 from allibot.optim.ei_plus import at_fixed_features
 from allibot.optim.run import run_optimize
 from allibot.record.results import (
@@ -67,7 +67,7 @@ def test_one_gp_over_gait_and_slope_recommends_the_gait_each_slope_needs(compose
         "optimizer.max_evaluations=18",
         "optimizer.seed_points=4",
     )
-    loop = AxLoop(cfg)
+    loop = AxLoop.of(cfg)
     record = OptimizationResult(Header("optimize", "mujoco", "rough", 0.0, "trot", 0))
     baseline = measured({"A_K": 20.0, "A_B": 20.0, "T": 4.5}, 0.0)
     loop.attach_baseline(baseline)
@@ -138,7 +138,7 @@ def contextual_run(tmp_path_factory):
     cfg = compose_config([*CONTEXT, f"tracking.uri=sqlite:///{folder / 'outputs' / 'mlflow.db'}"])
     validate(cfg)
     terminal = io.StringIO()
-    run_optimize(cfg, run_dir, progress=Progress(terminal))
+    run_optimize(typed(cfg), run_dir, progress=Progress(terminal))
     return folder, run_dir, read_record(run_dir), terminal.getvalue()
 
 
@@ -150,7 +150,7 @@ def test_every_trial_runs_on_its_schedules_slope(contextual_run, compose):
     # Each trial's run is the one an engine built at that slope gives (same seed, same point): the slope
     # was the floor's, not a label.
     for slope in SCHEDULE:
-        experiment = Experiment(compose(*CONTEXT, f"slope={slope:g}"))
+        experiment = Experiment.of(compose(*CONTEXT, f"slope={slope:g}"))
         try:
             for trial in (t for t in trials if t["slope_deg"] == slope):
                 again = experiment.evaluate_point(trial["params"], 1, point=trial["index"])
@@ -188,16 +188,16 @@ def test_a_gait_is_recommended_and_confirmed_per_slope_on_record_mlflow_and_term
 
 def test_evaluate_asks_the_finished_run_for_any_slope_in_range(contextual_run, compose, tmp_path):
     _, run_dir, record, _ = contextual_run
-    cfg = compose("mode=evaluate", f"evaluate.from_run={run_dir}", "slope=1.5", "optimizer.repeats=1")
+    cfg = compose_config(["mode=evaluate", f"evaluate.from_run={run_dir}", "slope=1.5", "optimizer.repeats=1"])
     validate(cfg)
-    evaluation = run_evaluate(cfg, tmp_path)
+    evaluation = run_evaluate(typed(cfg), tmp_path)
     assert evaluation.from_run == str(run_dir) and evaluation.header.slope_deg == 1.5
     assert evaluation.predicted_speed_cm_s is not None
     tuned = {n: evaluation.params[n] for n in SPACE}
     assert all(SPACE[n][0] <= v <= SPACE[n][1] for n, v in tuned.items())
     assert load_result(tmp_path / "result.json") == evaluation
     # It ran at 1.5 deg on the run's own course: what an engine there gives, with evaluate's seeds.
-    experiment = Experiment(compose(*CONTEXT, "slope=1.5"))
+    experiment = Experiment.of(compose(*CONTEXT, "slope=1.5"))
     try:
         assert experiment.evaluate_point(evaluation.params, 1, point=0).speeds_cm_s == evaluation.speeds_cm_s
     finally:
@@ -271,9 +271,9 @@ def test_a_non_contextual_run_or_an_unknown_context_is_refused_in_one_line(tmp_p
         (["terrain=water", "gait=anguilliform"], "optimizer.context"),
     ],
 )
-def test_what_a_context_cannot_do_is_refused_naming_the_key(compose, overrides, key):
+def test_what_a_context_cannot_do_is_refused_naming_the_key(overrides, key):
     with pytest.raises(ConfigError) as refused:
-        validate(compose("optimizer.context=slope", *overrides))
+        validate(compose_config(["optimizer.context=slope", *overrides]))
     message = str(refused.value)
     assert message.startswith(f"{key}: ") and "\n" not in message, message
     assert "allowed" in message or "not with optimizer.context=slope" in message, message

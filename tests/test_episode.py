@@ -13,7 +13,7 @@ from tests.faults import FAULTS, with_fault
 
 def walk(compose, *overrides, task: Task | None = None, fault=None, seed=0, gains=None, backend="mujoco"):
     cfg = compose(f"backend={backend}", *overrides)
-    exp = Experiment(cfg)
+    exp = Experiment.of(cfg)
     backend = exp.backend
     if fault is not None:
         with_fault(backend, FAULTS[fault][cfg.backend.name])

@@ -63,3 +63,44 @@ def test_no_module_imports_from_a_layer_above_it():
             if target != own and RANK[target] >= RANK[own]:
                 upward.append(f"{path.relative_to(PACKAGE)} imports allibot.{target}")
     assert not upward, "\n".join(upward)
+
+
+def dict_config_annotations(path: Path) -> list[str]:
+    """``name`` of each parameter, return value and class field of ``path`` annotated with ``DictConfig``
+    (alone or inside another annotation, a string one included)."""
+
+    def names_dict_config(annotation: ast.expr | None) -> bool:
+        if annotation is None:
+            return False
+        if isinstance(annotation, ast.Constant) and isinstance(annotation.value, str):
+            return "DictConfig" in annotation.value
+        return any(
+            (isinstance(n, ast.Name) and n.id == "DictConfig")
+            or (isinstance(n, ast.Attribute) and n.attr == "DictConfig")
+            for n in ast.walk(annotation)
+        )
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            args = node.args
+            for arg in [*args.posonlyargs, *args.args, *args.kwonlyargs, args.vararg, args.kwarg]:
+                if arg is not None and names_dict_config(arg.annotation):
+                    found.append(f"{node.name}({arg.arg})")
+            if names_dict_config(node.returns):
+                found.append(f"{node.name} -> ")
+        elif isinstance(node, ast.ClassDef):
+            for item in node.body:
+                if isinstance(item, ast.AnnAssign) and names_dict_config(item.annotation):
+                    found.append(f"{node.name}.{ast.unparse(item.target)}")
+    return found
+
+
+def test_below_the_command_line_and_the_config_nothing_takes_a_dict_config():
+    """The entry point converts the composed config once; every component is given typed sections."""
+    offenders = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path.relative_to(PACKAGE).parts[0] in ("config", "cli"):
+            continue
+        offenders += [f"{path.relative_to(PACKAGE)}: {name}" for name in dict_config_annotations(path)]
+    assert not offenders, "\n".join(offenders)

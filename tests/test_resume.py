@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from allibot.config.schema import ACQUISITIONS, OptimizerConfig
+from allibot.config.schema import Acquisition, OptimizerConfig
 from tests.allibot_cli import (
     CLOSE_CHILD,
     EVALUATE,
@@ -203,7 +203,7 @@ def gp_kill_scenarios(acquisitions) -> dict:
 # The default acquisition in every suite; the others and the two-objective run, with -m slow.
 DEFAULT_ACQUISITION = OptimizerConfig().acquisition
 SLOW_SCENARIOS = {
-    **gp_kill_scenarios([a for a in ACQUISITIONS if a != DEFAULT_ACQUISITION]),
+    **gp_kill_scenarios([a for a in Acquisition if a != DEFAULT_ACQUISITION]),
     # qLogNEHVI on two GPs: the longest chain (about 95 s on one core), so with the other acquisitions.
     "kills_in_a_gp_trial_and_the_confirmation[multi_objective]": (
         kills_in_a_gp_trial_and_the_confirmation_of_a_multi_objective_run

@@ -18,7 +18,7 @@ ONE_ENGINE = "optimizer.workers=1"  # the faults are injected into the one engin
 
 
 def test_a_failed_run_is_run_again_so_the_point_has_all_its_runs(compose):
-    experiment = Experiment(compose(*SHORT, "optimizer.max_retries=2", ONE_ENGINE))
+    experiment = Experiment.of(compose(*SHORT, "optimizer.max_retries=2", ONE_ENGINE))
     blow_up_first_runs(experiment.backend, runs=1)
     point = experiment.evaluate_point(experiment.baseline_params, 2, point=0)
     experiment.close()
@@ -29,7 +29,7 @@ def test_a_failed_run_is_run_again_so_the_point_has_all_its_runs(compose):
 
 
 def test_a_run_that_keeps_failing_fails_the_point_after_its_retries(compose):
-    experiment = Experiment(compose(*SHORT, "optimizer.max_retries=2", ONE_ENGINE))
+    experiment = Experiment.of(compose(*SHORT, "optimizer.max_retries=2", ONE_ENGINE))
     blow_up_first_runs(experiment.backend, runs=99)
     point = experiment.evaluate_point(experiment.baseline_params, 2, point=0)
     experiment.close()
@@ -101,7 +101,7 @@ def test_retries_on_two_workers_are_those_of_one_worker_in_order(compose, monkey
     monkeypatch.setattr(MujocoBackend, "advance", blow_up_doomed_run)
     points = {}
     for workers in (1, 2):
-        experiment = Experiment(compose(*SHORT, f"optimizer.workers={workers}"))
+        experiment = Experiment.of(compose(*SHORT, f"optimizer.workers={workers}"))
         point = experiment.evaluate_point(experiment.baseline_params, 3, point=0)
         experiment.close()
         points[workers] = [

@@ -86,7 +86,7 @@ def test_the_water_forces_come_from_the_one_shared_model(name, monkeypatch):
 
 def swim(compose, *overrides, backend="mujoco", seconds=25.0):
     cfg = compose(*WATER, f"backend={backend}", f"task.timeout_s={seconds}", *overrides)
-    exp = Experiment(cfg)
+    exp = Experiment.of(cfg)
     steering = steering_for(cfg.guidance, cfg.robot, exp.baseline_params)
     steering.kp_body = steering.kp_leg = 0.0  # straight undulation, no steering
     result = run_episode(exp.backend, exp.gait, exp.baseline_params, steering, exp.task, seed=0)
