@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import copy
-
-from omegaconf import DictConfig
+from collections.abc import Callable
 
 from allibot.env.episode import EpisodeResult
 from allibot.env.experiment import Experiment, PointResult
@@ -18,11 +16,23 @@ class Measurer:
     are built when a point first runs there, through the backend factory."""
 
     def __init__(
-        self, cfg: DictConfig, experiment: Experiment, interrupts: DeferredInterrupts, listeners: Listeners
+        self,
+        slope_deg: float,
+        experiment: Experiment,
+        experiment_at: Callable[[float], Experiment],
+        interrupts: DeferredInterrupts,
+        listeners: Listeners,
     ) -> None:
-        """``experiment``: the engines of the run's own slope, the baseline's."""
-        self.cfg, self.experiment, self.interrupts, self.listeners = cfg, experiment, interrupts, listeners
-        self._experiments: dict[float, Experiment] = {float(cfg.slope): experiment}
+        """``experiment``: the engines of the run's own slope ``slope_deg``, the baseline's;
+        ``experiment_at``: builds the engines for another slope."""
+        self.slope_deg, self.experiment, self.interrupts, self.listeners = (
+            slope_deg,
+            experiment,
+            interrupts,
+            listeners,
+        )
+        self._build = experiment_at
+        self._experiments: dict[float, Experiment] = {slope_deg: experiment}
 
     @property
     def baseline_params(self) -> dict[str, float]:
@@ -45,11 +55,9 @@ class Measurer:
             )
 
     def _experiment_at(self, slope_deg: float | None) -> Experiment:
-        slope = float(self.cfg.slope) if slope_deg is None else float(slope_deg)
+        slope = self.slope_deg if slope_deg is None else float(slope_deg)
         if slope not in self._experiments:
-            cfg = copy.deepcopy(self.cfg)
-            cfg.slope = slope
-            self._experiments[slope] = Experiment(cfg)
+            self._experiments[slope] = self._build(slope)
         return self._experiments[slope]
 
     def close(self) -> None:

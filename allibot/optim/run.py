@@ -20,8 +20,7 @@ import functools
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from omegaconf import DictConfig
-
+from allibot.config.schema import AllibotConfig
 from allibot.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback
 from allibot.core.progress import Progress
 from allibot.env.experiment import PointResult
@@ -249,6 +248,6 @@ def recommended_point(result: OptimizationResult) -> tuple[str, dict[str, float]
 
 
 def run_optimize(
-    cfg: DictConfig, run_dir: Path, sweep: str | None = None, progress: Progress | None = None
+    cfg: AllibotConfig, run_dir: Path, sweep: str | None = None, progress: Progress | None = None
 ) -> OptimizationResult:
     return Optimization(assemble(cfg, run_dir, progress or Progress(), sweep)).run()

@@ -19,8 +19,6 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any, ClassVar
 
-from omegaconf import DictConfig
-
 from allibot.record.codec import decode, encode, flattened, omitted_when_null
 
 RESULT_FILE = "result.json"
@@ -55,10 +53,6 @@ class Header:
     slope_deg: float
     gait: str
     seed: int
-
-    @classmethod
-    def from_config(cls, cfg: DictConfig) -> Header:
-        return cls(cfg.mode, cfg.backend.name, cfg.terrain.name, float(cfg.slope), cfg.gait.name, int(cfg.seed))
 
 
 @dataclass(kw_only=True)
