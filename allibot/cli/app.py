@@ -6,10 +6,7 @@ bad value costs one line and nothing else.
 
 from __future__ import annotations
 
-import atexit
-import os
 import sys
-import threading
 from pathlib import Path
 from typing import NoReturn
 
@@ -33,6 +30,7 @@ from allibot.core.errors import (
     describe,
     exit_with,
 )
+from allibot.core.fast_exit import exit_now
 from allibot.optim.priors import prior_of
 from allibot.record.results import LOG_FILE
 
@@ -105,38 +103,6 @@ def main() -> None:
     except SystemExit as exc:
         exit_now(exc.code)
     exit_now(0)
-
-
-def exit_now(code: int | str | None) -> NoReturn:
-    """Exit without tearing the interpreter down module by module, which takes about 2 s once torch,
-    Ax and MLflow are loaded. The exit handlers (logging, MLflow, a launcher's workers) still run and
-    the streams are flushed; while another thread still runs, the ordinary exit waits for it."""
-    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
-        sys.exit(code)
-    if isinstance(code, str):  # sys.exit("message"): the message, then code 1
-        print(code, file=sys.stderr)
-        code = 1
-    atexit._run_exitfuncs()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code or 0)
-
-
-def leave_without_teardown() -> None:
-    """In a launcher's worker process (joblib's loky), which its launcher ends on its own: at its
-    exit, the other exit handlers run, then ``os._exit``, as ``exit_now`` does; the launcher
-    waits for its workers to end, 2 s or more each with torch loaded. Registered again after
-    every job so that it stays the last handler registered, which runs first."""
-    atexit.unregister(_run_exit_handlers_and_leave)
-    atexit.register(_run_exit_handlers_and_leave)
-
-
-def _run_exit_handlers_and_leave() -> None:
-    atexit.unregister(_run_exit_handlers_and_leave)
-    atexit._run_exitfuncs()  # every other handler, once: this one ran first
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
 
 
 def resume_in_place(args: list[str]) -> list[str]:

@@ -13,10 +13,9 @@ import argparse
 from pathlib import Path
 
 from allibot.core.errors import EXIT_FAILED, AllibotError, describe, exit_with
-from allibot.record.results import CONFIG_FILE, RESULT_FILE, read_mode
+from allibot.record.results import CONFIG_FILE, MULTIRUN_FILE, RESULT_FILE, read_mode
 
 TOOL = "sync"
-MULTIRUN_FILE = "multirun.yaml"  # Hydra writes it at the top of a sweep directory
 
 
 def run_dirs(folder: Path) -> list[Path]:

@@ -18,10 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
+from hydra.utils import get_class
 from omegaconf import DictConfig, OmegaConf
 
 log = logging.getLogger(__name__)
-MULTIRUN_FILE = "multirun.yaml"  # Hydra writes the sweep's own config there before the first job
 
 
 def sweep_size(multirun: DictConfig) -> int:
@@ -43,6 +43,19 @@ def jobs_done(sweep_dir: Path) -> int:
     return sum(json.loads(p.read_text()).get("status") != "running" for p in sweep_dir.glob(f"*/{RESULT_FILE}"))
 
 
+def in_joblib_worker(config: DictConfig) -> bool:
+    """Whether this process is a worker of the joblib launcher: a child process whose sweep's
+    launcher class is ``JoblibLauncher`` or a subclass of it."""
+    if multiprocessing.parent_process() is None:
+        return False
+    try:
+        from hydra_plugins.hydra_joblib_launcher.joblib_launcher import JoblibLauncher
+    except ImportError:  # the joblib plugin is not installed: no launcher is joblib's
+        return False
+    target = config.hydra.launcher.get("_target_")
+    return target is not None and issubclass(get_class(target), JoblibLauncher)
+
+
 class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         if config.get("mode") != "optimize":
@@ -55,11 +68,12 @@ class SweepCallback(Callback):
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
         """One progress line per finished job (in the job's own process, which a launcher may run anywhere)."""
         from allibot.core.progress import format_done, stamped
+        from allibot.record.results import MULTIRUN_FILE
 
-        if multiprocessing.parent_process() is not None and "Joblib" in str(config.hydra.launcher.get("_target_")):
-            from allibot.cli.app import leave_without_teardown
+        if in_joblib_worker(config):
+            from allibot.core.fast_exit import leave_without_teardown
 
-            leave_without_teardown()  # a joblib worker: the sweep ends when its workers have
+            leave_without_teardown()  # the sweep ends when its workers have
 
         sweep_dir = Path(config.hydra.sweep.dir)
         multirun = sweep_dir / MULTIRUN_FILE
