@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from allibot.config import compose_config
+from allibot.core.interfaces import EpisodeStatus
 from allibot.env.experiment import Experiment
 
 CASES = [
@@ -31,7 +32,7 @@ def cell(overrides: list[str], backend: str, repeats: int) -> str:
     statuses = {e.status for e in point.episodes}
     mean = point.mean_speed_cm_s
     text = "-" if mean is None else f"{mean:.2f}"
-    return text if statuses == {"reached"} else f"{text} ({', '.join(sorted(statuses))})"
+    return text if statuses == {EpisodeStatus.REACHED} else f"{text} ({', '.join(sorted(statuses))})"
 
 
 def main() -> None:

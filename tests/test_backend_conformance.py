@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from allibot.backends import ControlCommand
+from allibot.core.interfaces import ControlCommand
 from allibot.robot.geometry import JOINT_NAMES
 from tests.backend_factory import SIM_BACKENDS, make_backend
 

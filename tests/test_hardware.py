@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 import serial
 
-from allibot.backends.base import Observation
 from allibot.core.clock import SharedClock
+from allibot.core.interfaces import Observation
 from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import Decoder, Message, Nack, Type

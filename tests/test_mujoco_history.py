@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from allibot.backends.base import ControlCommand
+from allibot.core.interfaces import ControlCommand
 from allibot.robot.geometry import JOINT_NAMES
 from tests.backend_factory import make_backend
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from allibot.backends import ControlCommand
+from allibot.core.interfaces import ControlCommand
 from allibot.env.episode import run_episode, steering_for
 from allibot.env.experiment import Experiment
 from allibot.physics.water import GRAVITY, WaterConfig, WaterModel

@@ -9,12 +9,12 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Generic, Protocol, TypeVar
+from typing import Generic, TypeVar
 
 import numpy as np
 
 from allibot.backends.config import BackendConfig, SimulatorConfig, TerrainConfig
+from allibot.core.interfaces import ControlCommand, Observation, OnboardSteering
 from allibot.physics.energy import ServoElectricalModel, ServoEnergy, ServoEnergyMeter
 from allibot.physics.servo import ServoResponse
 from allibot.physics.water import WaterModel
@@ -27,45 +27,6 @@ def gravity_vector(slope_deg: float, g: float = 9.81) -> np.ndarray:
     """Gravity in the course frame for a course running uphill along +x at ``slope_deg``."""
     a = math.radians(slope_deg)
     return np.array([-g * math.sin(a), 0.0, -g * math.cos(a)])
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What the overhead camera (or the simulator standing in for it) reports.
-
-    Positions are in the course frame (m): origin at the start centroid, x towards the
-    goal (uphill on a slope), y to the left, in the ground plane.
-    """
-
-    time: float  # s since reset
-    red_xy: np.ndarray | None  # front marker; None when it is not seen
-    green_xy: np.ndarray | None  # rear marker
-    tilt_deg: float | None = None  # body tilt from the ground normal, when the backend knows it
-    joints_deg: np.ndarray | None = None  # measured joint angles (JOINT_NAMES order), when sensed
-    height_m: float | None = None  # height of the root link's centre (simulators; no camera sees it)
-    fault: str | None = None  # set when the backend can no longer run the robot (link, camera, markers)
-    finite: bool = True  # False once the physics state has diverged
-
-
-@dataclass(frozen=True)
-class ControlCommand:
-    """One control tick. Simulators track ``joint_targets_deg``; a robot that runs its own
-    gait on board (the hardware) needs only ``error_rad``."""
-
-    joint_targets_deg: np.ndarray  # θ in JOINT_NAMES order
-    error_rad: float
-
-
-class OnboardSteering(Protocol):
-    """The steering a robot running its gait on board is given at ``begin`` (``PDSteering`` is one)."""
-
-    kp_body: float  # deg of body offset per deg of error
-    kd_body: float  # deg of body offset per deg/s of error rate
-    kp_leg: float
-    kd_leg: float
-    saturation_slope: float  # k of the saturation (A_max − A) tanh(k u / 2)
-    body_margin: float  # deg, A_B,max − A_B: the body offset saturates there
-    leg_margin: float  # deg, A_H,max − A_H
 
 
 class Backend(ABC):

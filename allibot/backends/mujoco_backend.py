@@ -8,10 +8,11 @@ import math
 import mujoco
 import numpy as np
 
-from allibot.backends.base import SETTLE_S, Observation, SimulatorBackend
+from allibot.backends.base import SETTLE_S, SimulatorBackend
 from allibot.backends.config import MujocoBackendConfig, TerrainConfig
 from allibot.backends.mujoco_history import ServoHistory
 from allibot.backends.mujoco_model import build_spec
+from allibot.core.interfaces import Observation
 from allibot.robot.geometry import JOINT_NAMES
 
 logger = logging.getLogger(__name__)

@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from allibot.backends.base import SETTLE_S, Observation, SimulatorBackend, gravity_vector
+from allibot.backends.base import SETTLE_S, SimulatorBackend, gravity_vector
 from allibot.backends.config import PybulletBackendConfig, TerrainConfig
 from allibot.backends.urdf import robot_urdf
+from allibot.core.interfaces import Observation
 from allibot.robot.geometry import JOINT_NAMES
 
 

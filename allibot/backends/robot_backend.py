@@ -17,9 +17,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from allibot.backends.base import Backend, ControlCommand, Observation, OnboardSteering
+from allibot.backends.base import Backend
 from allibot.backends.config import RobotBackendConfig
 from allibot.core.clock import SharedClock, WallClock
+from allibot.core.interfaces import ControlCommand, Observation, OnboardSteering
 from allibot.hardware.link import LinkError, SerialLink
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
 from allibot.physics.energy import ServoEnergy

@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from allibot.backends import ControlCommand
 from allibot.config import compose_config
 from allibot.core.clock import ClockFile
+from allibot.core.interfaces import ControlCommand
 from allibot.emulator.firmware import Firmware
 from allibot.env.experiment import Experiment
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Decoder, Message, State, Type, gait_params

@@ -23,16 +23,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from allibot.backends.base import Backend, ControlCommand, Observation
+from allibot.backends.base import Backend
 from allibot.control.guidance import PDSteering, bearing_error
 from allibot.core.errors import BackendFault
+from allibot.core.interfaces import ControlCommand, EpisodeStatus, Observation
 from allibot.gait.base import Gait
 from allibot.physics.energy import ServoEnergy, cost_of_transport
 
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    status: str  # reached | timeout | flipped | left_arena | failed
+    status: EpisodeStatus
     speed_cm_s: float | None
     travel_time_s: float
     reason: str = ""
@@ -44,7 +45,7 @@ class EpisodeResult:
 
     @property
     def reached_goal(self) -> bool:
-        return self.status == "reached"
+        return self.status == EpisodeStatus.REACHED
 
 
 @dataclass(frozen=True)
@@ -79,11 +80,11 @@ def run_episode(
     try:
         obs = backend.reset(seed)
         if obs.fault or obs.red_xy is None or obs.green_xy is None:
-            return EpisodeResult("failed", None, 0.0, obs.fault or "markers not visible at the start")
+            return EpisodeResult(EpisodeStatus.FAILED, None, 0.0, obs.fault or "markers not visible at the start")
         backend.begin(gait.name, params, steering)
         return _walk(backend, gait, params, steering, task, obs, on_tick)
     except BackendFault as fault:
-        return EpisodeResult("failed", None, 0.0, str(fault))
+        return EpisodeResult(EpisodeStatus.FAILED, None, 0.0, str(fault))
     except KeyboardInterrupt:
         backend.emergency_stop()  # before anything else
         raise
@@ -117,13 +118,13 @@ def _walk(
         if end is not None:
             status, reason = end
             elapsed = round(obs.time, 6)
-            if status == "failed":
+            if status == EpisodeStatus.FAILED:
                 # A diverged state's forces are no measurement: a failed run has no energy either.
                 return EpisodeResult(status, None, elapsed, reason, np.array(trajectory))
             displacement = float(np.dot(np.array(trajectory[-1][1:]) - start, course))  # progress along it
-            if status == "reached":
+            if status == EpisodeStatus.REACHED:
                 speed = 100.0 * distance / elapsed
-            elif status == "timeout":
+            elif status == EpisodeStatus.TIMEOUT:
                 speed = 100.0 * max(displacement, 0.0) / elapsed
             else:
                 speed = 0.0
@@ -148,26 +149,29 @@ def _end_condition(
     course: np.ndarray,
     task: Task,
     overdue: bool,
-) -> tuple[str, str] | None:
+) -> tuple[EpisodeStatus, str] | None:
     """``centroid``: of ``obs``'s markers, None when one is not seen; ``course``: the unit vector start → goal."""
     if obs.fault:
-        return "failed", obs.fault
+        return EpisodeStatus.FAILED, obs.fault
     if not obs.finite:
-        return "failed", f"physics diverged (non-finite state) at t={obs.time:.2f} s"
+        return EpisodeStatus.FAILED, f"physics diverged (non-finite state) at t={obs.time:.2f} s"
     if centroid is None:
-        return "failed", f"marker lost at t={obs.time:.2f} s"
+        return EpisodeStatus.FAILED, f"marker lost at t={obs.time:.2f} s"
     if obs.tilt_deg is not None and obs.tilt_deg > task.flip_tilt_deg:
-        return "flipped", f"body tilted {obs.tilt_deg:.0f} deg at t={obs.time:.2f} s"
+        return EpisodeStatus.FLIPPED, f"body tilted {obs.tilt_deg:.0f} deg at t={obs.time:.2f} s"
     to_goal = centroid - goal
     if math.sqrt(to_goal.dot(to_goal)) <= task.acceptance_radius_m:  # np.linalg.norm's own arithmetic
-        return "reached", ""
+        return EpisodeStatus.REACHED, ""
     moved = centroid - start
     along = float(moved.dot(course))
     across = float(course[0]) * float(moved[1]) - float(course[1]) * float(moved[0])
     if abs(across) > task.arena_half_width_m or along < -task.arena_half_width_m:
-        return "left_arena", f"centroid at ({centroid[0]:.2f}, {centroid[1]:.2f}) m at t={obs.time:.2f} s"
+        return (
+            EpisodeStatus.LEFT_ARENA,
+            f"centroid at ({centroid[0]:.2f}, {centroid[1]:.2f}) m at t={obs.time:.2f} s",
+        )
     if obs.time >= task.timeout_s or overdue:
-        return "timeout", f"goal not reached in {task.timeout_s:g} s"
+        return EpisodeStatus.TIMEOUT, f"goal not reached in {task.timeout_s:g} s"
     return None
 
 

@@ -19,8 +19,8 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.backends import Backend, backend_from_config
-from allibot.backends.base import Observation
 from allibot.backends.config import MujocoBackendConfig, RobotBackendConfig
+from allibot.core.interfaces import Observation
 from allibot.env.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
 from allibot.record.results import PointSummary

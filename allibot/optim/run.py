@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from allibot.backends.base import Observation
 from allibot.config.compose import load_saved_config
 from allibot.config.schema import context_schedule, recorded_optimizer
 from allibot.config.validate import validate
 from allibot.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback, describe
+from allibot.core.interfaces import Observation
 from allibot.core.progress import Progress, format_params, format_speed
 from allibot.env.episode import EpisodeResult, task_from
 from allibot.env.experiment import Experiment, PointResult

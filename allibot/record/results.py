@@ -19,6 +19,8 @@ from typing import Any
 
 from omegaconf import DictConfig
 
+from allibot.core.interfaces import EpisodeStatus
+
 RESULT_FILE = "result.json"
 # The generators a trial may name (Trial.generator); the optimizer's nodes carry these names.
 SOBOL_GENERATOR, GP_GENERATOR = "Sobol", "GP"
@@ -92,7 +94,7 @@ class PointSummary(EnergyMeasurement):
     @property
     def reached(self) -> int:
         """How many of the runs reached the goal."""
-        return self.episode_statuses.count("reached")
+        return self.episode_statuses.count(EpisodeStatus.REACHED)
 
     @property
     def runs(self) -> int:
