@@ -112,7 +112,7 @@ def test_joint_targets_are_tracked_within_servo_speed(backend):
         if prev is not None:
             angles.append((angle - prev) / DT)
         prev = angle
-    max_speed = backend.geometry.servo["max_speed_deg_s"]
+    max_speed = backend.geometry.servo.max_speed_deg_s
     assert prev == pytest.approx(30.0, abs=2.0)
     assert max(angles) <= 1.2 * max_speed
 

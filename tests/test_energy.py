@@ -47,7 +47,7 @@ def test_the_meter_counts_positive_power_and_the_current_of_every_torque():
 
 def test_the_torque_constant_makes_a_stalled_servo_draw_its_stall_current(compose):
     servo = compose().robot.servo
-    model = ServoElectricalModel.of(dict(servo))
+    model = ServoElectricalModel.of(servo)
     current = model.idle_current_a + servo.stall_torque_nm / model.torque_constant_nm_per_a
     assert current == pytest.approx(servo.stall_current_a)
 

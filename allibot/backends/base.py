@@ -59,7 +59,7 @@ class Backend(ABC):
         self.limits_rad = np.radians(geometry.joint_limits_deg)
         self._lowest_rad = -self.limits_rad
         # A servo moves at most this far between two commands.
-        self.max_step_rad = math.radians(geometry.servo["max_speed_deg_s"]) * control_period_s
+        self.max_step_rad = math.radians(geometry.servo.max_speed_deg_s) * control_period_s
         self._setpoint = np.zeros(len(JOINT_NAMES))
 
     def reset(self, seed: int) -> Observation:
@@ -181,7 +181,7 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
         )
         self.slope_deg = 0.0 if self.water is not None else slope_deg  # the water surface is level
         servo = geometry.servo
-        self.servo_response = ServoResponse(servo["lag_s"], servo["deadband_deg"], len(JOINT_NAMES))
+        self.servo_response = ServoResponse(servo.lag_s, servo.deadband_deg, len(JOINT_NAMES))
         self.energy_meter = ServoEnergyMeter(ServoElectricalModel.of(servo), len(JOINT_NAMES))
         # The root link's centre starts here: afloat at its draft, or standing on the ground.
         self.start_height = (

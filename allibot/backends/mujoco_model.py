@@ -133,7 +133,7 @@ def _servo_joint(spec, body, name: str, axis, geometry: RobotGeometry) -> None:
     )
     servo = geometry.servo
     actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    actuator.set_to_position(kp=servo["kp_nm_per_rad"], dampratio=servo["damping_ratio"])
+    actuator.set_to_position(kp=servo.kp_nm_per_rad, dampratio=servo.damping_ratio)
     actuator.ctrlrange = [-limit, limit]
     actuator.forcelimited = True
-    actuator.forcerange = [-servo["stall_torque_nm"], servo["stall_torque_nm"]]
+    actuator.forcerange = [-servo.stall_torque_nm, servo.stall_torque_nm]

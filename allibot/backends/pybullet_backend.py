@@ -81,7 +81,7 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
         for j in self._wheels:  # passive: no motor holding the axle
             p.setJointMotorControl2(self.robot, j, p.VELOCITY_CONTROL, force=0, physicsClientId=c)
         self._markers = [(links[m.link], np.asarray(m.pos)) for m in (geometry.red_marker, geometry.green_marker)]
-        self._stall = geometry.servo["stall_torque_nm"]
+        self._stall = geometry.servo.stall_torque_nm
         self._spine = [links[link.name] for link in geometry.links]  # -1: the base (front torso)
         self._t0 = 0.0
         self._time = 0.0

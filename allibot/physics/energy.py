@@ -15,8 +15,8 @@ output torque τ (N·m) and joint velocity ω (rad/s); the meter integrates (doc
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -39,6 +39,15 @@ class ServoEnergy:
         return cls(None, None, reason)
 
 
+class ServoRatings(Protocol):
+    """The electrical ratings of one servo, as ``robot.servo`` gives them (``ServoConfig`` is one)."""
+
+    supply_voltage_v: float  # V
+    stall_torque_nm: float  # N·m at the output shaft
+    stall_current_a: float  # A drawn stalled
+    idle_current_a: float  # A drawn holding position with no load
+
+
 @dataclass(frozen=True)
 class ServoElectricalModel:
     """One servo on the supply rail: I = I_idle + |τ| / k_t at ``supply_voltage_v``."""
@@ -48,13 +57,13 @@ class ServoElectricalModel:
     torque_constant_nm_per_a: float  # k_t, at the output shaft (gearbox included)
 
     @classmethod
-    def of(cls, servo: Mapping[str, float]) -> ServoElectricalModel:
+    def of(cls, servo: ServoRatings) -> ServoElectricalModel:
         """From ``robot.servo`` (``RobotGeometry.servo``): k_t from the stall torque and stall current."""
-        idle = float(servo["idle_current_a"])
+        idle = float(servo.idle_current_a)
         return cls(
-            supply_voltage_v=float(servo["supply_voltage_v"]),
+            supply_voltage_v=float(servo.supply_voltage_v),
             idle_current_a=idle,
-            torque_constant_nm_per_a=float(servo["stall_torque_nm"]) / (float(servo["stall_current_a"]) - idle),
+            torque_constant_nm_per_a=float(servo.stall_torque_nm) / (float(servo.stall_current_a) - idle),
         )
 
 

@@ -11,11 +11,12 @@ forwards); every knee a hinge about the thigh-normal horizontal axis +x of the h
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from allibot.core.errors import ConfigError
+from allibot.robot.servo import ServoConfig
 
 BODY_JOINTS = ("head_joint", "torso_joint", "tail_joint_2", "tail_joint_1")
 LEG_NAMES = ("front_left", "front_right", "rear_left", "rear_right")  # legs 1..4
@@ -74,7 +75,7 @@ class RobotGeometry:
     wheel_radius: float
     wheel_mass: float
     wheel_damping: float
-    servo: dict = field(default_factory=dict)
+    servo: ServoConfig
     foot_grip: float = 1.0  # the feet's friction: the floor's times this
 
     def in_root_frame(self, link_name: str, pos: np.ndarray) -> np.ndarray:
@@ -215,15 +216,5 @@ def build_geometry(robot) -> RobotGeometry:
         wheel_mass=robot.wheel.mass * mass,
         wheel_damping=robot.wheel.axle_damping,
         foot_grip=float(leg.foot_grip),
-        servo={
-            "stall_torque_nm": robot.servo.stall_torque_nm,
-            "max_speed_deg_s": robot.servo.max_speed_deg_s,
-            "kp_nm_per_rad": robot.servo.kp_nm_per_rad,
-            "damping_ratio": robot.servo.damping_ratio,
-            "lag_s": robot.servo.lag_s,
-            "deadband_deg": robot.servo.deadband_deg,
-            "supply_voltage_v": robot.servo.supply_voltage_v,
-            "stall_current_a": robot.servo.stall_current_a,
-            "idle_current_a": robot.servo.idle_current_a,
-        },
+        servo=ServoConfig(**{f.name: getattr(robot.servo, f.name) for f in fields(ServoConfig)}),
     )
