@@ -17,13 +17,13 @@ from tests.allibot_cli import ROOT
 @contextlib.contextmanager
 def emulator_process(folder: Path, firmware: str, goal_m: float) -> Iterator[dict[str, str]]:
     """The emulator with ``--firmware firmware``; yields what it printed (serial, camera,
-    calibration, clock), its HTTP base (``http``) and its stderr's file (``log``)."""
-    calibration = folder / "calibration.json"
+    floor_map, clock), its HTTP base (``http``) and its stderr's file (``log``)."""
+    floor_map = folder / "floor_map.json"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     log = (folder / "emulator.log").open("w")  # a file, not a pipe: a full pipe would block the emulator
     command = [sys.executable, "-m", "allibot.emulator", "--firmware", firmware, "--goal", str(goal_m)]
     proc = subprocess.Popen(
-        [*command, "--calibration", str(calibration)], stdout=subprocess.PIPE, stderr=log, text=True, env=env
+        [*command, "--floor-map", str(floor_map)], stdout=subprocess.PIPE, stderr=log, text=True, env=env
     )
     info = {}
     while len(info) < 4:
@@ -52,7 +52,7 @@ def backend_overrides(emulator: dict[str, str]) -> list[str]:
         "backend=robot",
         f"backend.port={emulator['serial']}",
         f"backend.camera={emulator['camera']}",
-        f"backend.calibration={emulator['calibration']}",
+        f"backend.floor_map={emulator['floor_map']}",
         f"backend.clock={emulator['clock']}",
         "backend.interactive=false",
     ]

@@ -209,7 +209,7 @@ def emulated_robot(folder: Path, goal_m: float) -> Iterator[list[str]]:
             "backend=robot",
             f"backend.port={emu['serial']}",
             f"backend.camera={emu['camera']}",
-            f"backend.calibration={emu['calibration']}",
+            f"backend.floor_map={emu['floor_map']}",
             f"backend.clock={emu['clock']}",
             "backend.interactive=false",
             f"task.goal_distance_m={goal_m}",

@@ -17,17 +17,22 @@ import threading
 import time
 import tty
 import urllib.request
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import serial
+from omegaconf import OmegaConf
 
+from allibot.backends.robot_backend import PLACE_THE_ROBOT, OperatorAbort, RobotBackend
+from allibot.config.validate import warnings_for
 from allibot.core.clock import SharedClock
 from allibot.core.interfaces import Observation
 from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import Decoder, Message, Nack, Type
+from allibot.robot.geometry import build_geometry
 from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start
 from tests.emulator_process import backend_overrides, emulator_process, truth
 
@@ -180,12 +185,12 @@ def test_ctrl_c_sends_estop_first(emulator, tmp_path):
 
 
 def test_a_port_with_no_robot_is_one_clear_line(tmp_path):
-    (tmp_path / "cal.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
+    (tmp_path / "floor_map.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
     out = allibot(
         "mode=evaluate",
         "backend=robot",
         "backend.port=/dev/nonexistent-allibot",
-        f"backend.calibration={tmp_path / 'cal.json'}",
+        f"backend.floor_map={tmp_path / 'floor_map.json'}",
         "backend.interactive=false",
         cwd=tmp_path,
     )
@@ -194,8 +199,31 @@ def test_a_port_with_no_robot_is_one_clear_line(tmp_path):
     assert len(lines) == 1 and "backend.port" in lines[0], out.stderr
 
 
-def test_emulator_calibration_file_exists(emulator):
-    assert Path(emulator["calibration"]).exists()
+def test_emulator_floor_map_file_exists(emulator):
+    assert Path(emulator["floor_map"]).exists()
+
+
+def test_the_operator_is_asked_through_the_prompt_the_backend_is_given(emulator, compose):
+    cfg = compose(*backend_overrides(emulator))
+    config = replace(OmegaConf.to_object(cfg.backend), interactive=True)
+    answers, asked = iter(["s", "a"]), []
+
+    def operator(question: str) -> str:
+        asked.append(question)
+        return next(answers)
+
+    with RobotBackend(config, build_geometry(cfg.robot), 1.0 / cfg.task.control_hz, prompt=operator) as backend:
+        assert backend.reset(seed=0).fault == "run skipped by the operator"
+        with pytest.raises(OperatorAbort):
+            backend.reset(seed=0)
+    assert asked == [PLACE_THE_ROBOT, PLACE_THE_ROBOT]
+
+
+def test_the_floor_maps_old_key_is_read_for_one_release_with_a_one_line_warning(compose):
+    cfg = compose("backend=robot", "backend.calibration=old.json")
+    assert OmegaConf.to_object(cfg.backend).floor_map == "old.json"
+    (warning,) = [w for w in warnings_for(cfg) if w.startswith("backend.calibration")]
+    assert "backend.floor_map" in warning and "\n" not in warning
 
 
 @pytest.fixture(scope="module")
@@ -281,13 +309,13 @@ def test_a_robot_of_the_old_protocol_is_refused_in_one_line(tmp_path):
 
     os.set_blocking(master, False)
     threading.Thread(target=old_robot, daemon=True).start()
-    (tmp_path / "cal.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
+    (tmp_path / "floor_map.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
     try:
         out = allibot(
             "mode=evaluate",
             "backend=robot",
             f"backend.port={port}",
-            f"backend.calibration={tmp_path / 'cal.json'}",
+            f"backend.floor_map={tmp_path / 'floor_map.json'}",
             "backend.interactive=false",
             cwd=tmp_path,
         )

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from allibot.vision.calibration import FloorCalibration
+from allibot.vision.floor_map import FloorMap
 from allibot.vision.markers import MarkerDetector
 
 RED, GREEN = (30, 30, 220), (40, 200, 40)  # BGR
@@ -57,7 +57,7 @@ def test_specks_of_noise_are_not_markers():
 def test_a_perspective_view_maps_back_to_the_floor():
     # Floor points (m) seen by a tilted camera: a known homography floor → pixels.
     floor_to_pixel = np.array([[420.0, 30.0, 120.0], [-10.0, -380.0, 400.0], [0.05, 0.1, 1.0]])
-    calib = FloorCalibration(np.linalg.inv(floor_to_pixel))
+    calib = FloorMap(np.linalg.inv(floor_to_pixel))
     red_floor, green_floor = np.array([0.9, 0.3]), np.array([0.75, 0.28])
     img = np.full((480, 640, 3), (120, 128, 135), np.uint8)
     for xy, color in ((red_floor, RED), (green_floor, GREEN)):
@@ -68,25 +68,25 @@ def test_a_perspective_view_maps_back_to_the_floor():
     assert np.linalg.norm(calib.to_floor(green) - green_floor) < 0.005
 
 
-def test_calibration_from_reference_points_round_trips_through_a_file(tmp_path):
+def test_a_floor_map_from_reference_points_round_trips_through_a_file(tmp_path):
     floor = np.array([[0, 0], [1.2, 0], [1.2, 0.8], [0, 0.8], [0.6, 0.4]])
     pixels = np.array([[100, 420], [560, 430], [540, 90], [120, 80], [330, 255]], float)
-    calib = FloorCalibration.from_points(pixels, floor)
-    calib.save(tmp_path / "calib.json")
-    loaded = FloorCalibration.load(tmp_path / "calib.json")
+    calib = FloorMap.from_points(pixels, floor)
+    calib.save(tmp_path / "floor_map.json")
+    loaded = FloorMap.load(tmp_path / "floor_map.json")
     for p, f in zip(pixels[:4], floor[:4], strict=True):
         assert np.linalg.norm(loaded.to_floor(p) - f) < 0.02
     with pytest.raises(ValueError, match="at least 4"):
-        FloorCalibration.from_points(pixels[:3], floor[:3])
-    with pytest.raises(ValueError, match="backend.calibration"):
-        FloorCalibration.load(tmp_path / "missing.json")
+        FloorMap.from_points(pixels[:3], floor[:3])
+    with pytest.raises(ValueError, match="backend.floor_map"):
+        FloorMap.load(tmp_path / "missing.json")
 
 
-def test_calibrate_finds_aruco_markers_laid_on_the_floor(tmp_path):
+def test_the_floor_map_tool_finds_aruco_markers_laid_on_the_floor(tmp_path):
     from allibot.floormap.tool import main
 
     floor_to_pixel = np.array([[400.0, 0.0, 80.0], [0.0, -400.0, 400.0], [0.0, 0.0, 1.0]])
-    calib = FloorCalibration(np.linalg.inv(floor_to_pixel))
+    calib = FloorMap(np.linalg.inv(floor_to_pixel))
     layout = {"0": [0.0, 0.0], "1": [1.2, 0.0], "2": [1.2, 0.8], "3": [0.0, 0.8], "7": [0.6, 0.4]}
     img = np.full((480, 640, 3), 255, np.uint8)
     dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
@@ -103,10 +103,10 @@ def test_calibrate_finds_aruco_markers_laid_on_the_floor(tmp_path):
             "--aruco",
             str(tmp_path / "layout.json"),
             "--out",
-            str(tmp_path / "calibration.json"),
+            str(tmp_path / "floor_map.json"),
         ]
     )
-    loaded = FloorCalibration.load(tmp_path / "calibration.json")
+    loaded = FloorMap.load(tmp_path / "floor_map.json")
     assert (
         np.linalg.norm(loaded.to_floor(np.array([320.0, 240.0])) - calib.to_floor(np.array([320.0, 240.0]))) < 0.01
     )

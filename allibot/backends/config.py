@@ -58,9 +58,14 @@ class RobotBackendConfig(BackendConfig):
     port: str = "/dev/ttyUSB0"  # the ZigBee serial adapter (or the emulator's pty, or socket://host:port)
     baudrate: int = 57600
     camera: str = "0"  # device index, video file or stream URL
-    calibration: str = "calibration.json"  # from python -m allibot.calibrate
+    floor_map: str = "floor_map.json"  # the camera's pixel → floor homography, from python -m allibot.floormap
+    calibration: str | None = None  # floor_map's old name, read for one release (a warning names the new key)
     interactive: bool = True  # prompt the operator between runs; false for automation
     max_frame_age_s: float = 0.5  # s; a newest frame older than this: the camera stalled
     marker_lost_s: float = 1.0  # s a marker may stay unseen (its last position held) before the run fails
     status_timeout_s: float = 1.5  # s without STATUS from the robot: the link is down
     clock: str = ""  # the emulator's clock file: run on its simulated time (lock-step); empty: the wall clock
+
+    def __post_init__(self) -> None:
+        if self.calibration is not None:
+            self.floor_map = self.calibration

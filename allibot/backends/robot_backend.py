@@ -12,8 +12,8 @@ watchdog. Ctrl-C sends ESTOP first.
 from __future__ import annotations
 
 import contextlib
-import sys
-from collections.abc import Mapping
+import logging
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -25,11 +25,15 @@ from allibot.hardware.link import LinkError, SerialLink
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
 from allibot.physics.energy import ServoEnergy
 from allibot.robot.geometry import RobotGeometry
-from allibot.vision.calibration import FloorCalibration
 from allibot.vision.camera import Camera, CameraError
+from allibot.vision.floor_map import FloorMap
 from allibot.vision.markers import MarkerDetector
 
+log = logging.getLogger(__name__)
 GAITS = {"trot": Gait.TROT, "anguilliform": Gait.ANGUILLIFORM}
+# Shows the operator a question and returns the answer typed (``input`` at a terminal).
+OperatorPrompt = Callable[[str], str]
+PLACE_THE_ROBOT = "place the robot at the start, then press Enter (s = skip this run, a = abort): "
 # What a robot run records instead of energy numbers (docs/hardware.md, "Energy").
 ENERGY_NOT_REPORTED = (
     "the robot reports no supply current or joint torque: STATUS carries its state, gait time, "
@@ -44,15 +48,16 @@ class OperatorAbort(KeyboardInterrupt):
 class RobotBackend(Backend):
     """The physical Alli-bot (``backend=robot``): serial link out, overhead camera in (docs/hardware.md).
 
-    **Arguments** ``RobotBackend(config, geometry, control_period_s)``, built by
+    **Arguments** ``RobotBackend(config, geometry, control_period_s, prompt)``, built by
     ``backend_from_config`` from the composed config (no terrain or slope: the robot is on
     whatever floor it stands on):
 
     - ``config`` (``RobotBackendConfig``, ``backend.<key>=`` on the command line): ``port``
       the serial (ZigBee) device, a pty or ``socket://host:port`` (default ``/dev/ttyUSB0``);
       ``baudrate`` (default 57600); ``camera`` device index, video file or stream URL
-      (default ``"0"``); ``calibration`` the floor homography file from
-      ``python -m allibot.calibrate`` (default ``calibration.json``); ``interactive`` prompt
+      (default ``"0"``); ``floor_map`` the floor homography file from
+      ``python -m allibot.floormap`` (default ``floor_map.json``; ``calibration``, its old
+      name, is read for one release); ``interactive`` prompt
       the operator before each run (default true); ``max_frame_age_s`` newest frame older
       than this, s: the camera stalled (default 0.5); ``marker_lost_s`` s a marker may stay
       unseen, its last position held, before the run fails (default 1.0);
@@ -62,6 +67,9 @@ class RobotBackend(Backend):
       empty: the wall clock).
     - ``geometry``: the ``RobotGeometry`` of ``conf/robot`` (the host's joint limits).
     - ``control_period_s``: s between two commands (1 / ``task.control_hz``, default 0.02).
+    - ``prompt``: asks the operator, when ``interactive``, to place the robot before each run;
+      an answer starting with ``s`` skips the run, with ``a`` aborts (``OperatorAbort``). The
+      backend itself reads and writes no terminal: a warning goes to its logger.
 
     **Action** ``apply(ControlCommand)``: the robot runs the gait on board (``begin`` sends it
     with the steering gains), so only ``error_rad`` goes out, as ERROR_ANGLE, each tick; the
@@ -69,7 +77,7 @@ class RobotBackend(Backend):
     firmware enforces again. ``advance`` paces the loop in real time on the camera's clock.
 
     **Observation**: ``time`` s since the run began, by camera timestamps; ``red_xy`` /
-    ``green_xy`` on the floor, m, through the calibration (a marker missed for up to
+    ``green_xy`` on the floor, m, through the floor map (a marker missed for up to
     ``marker_lost_s`` holds its last position, never extrapolated); no tilt, joints or
     height; ``fault`` set when the link is silent, the camera stalls, a marker stays lost,
     the robot's watchdog fires, or the operator skips the run.
@@ -92,9 +100,16 @@ class RobotBackend(Backend):
 
     config: RobotBackendConfig
 
-    def __init__(self, config: RobotBackendConfig, geometry: RobotGeometry, control_period_s: float) -> None:
+    def __init__(
+        self,
+        config: RobotBackendConfig,
+        geometry: RobotGeometry,
+        control_period_s: float,
+        prompt: OperatorPrompt = input,
+    ) -> None:
         super().__init__(config, geometry, control_period_s)
-        self.calibration = FloorCalibration.load(config.calibration)
+        self.prompt = prompt
+        self.floor_map = FloorMap.load(config.floor_map)
         # The emulator's simulated time when it names its clock file, else the wall clock.
         self.clock = SharedClock(config.clock) if config.clock else WallClock()
         self.link = SerialLink(config.port, config.baudrate, clock=self.clock)
@@ -125,10 +140,10 @@ class RobotBackend(Backend):
     # Between runs -------------------------------------------------------------------------
     def _reset(self, rng: np.random.Generator) -> Observation:
         if self.config.interactive:
-            answer = input("place the robot at the start, then press Enter (s = skip this run, a = abort): ")
-            if answer.strip().lower().startswith("a"):
+            answer = self.prompt(PLACE_THE_ROBOT).strip().lower()
+            if answer.startswith("a"):
                 raise OperatorAbort
-            if answer.strip().lower().startswith("s"):
+            if answer.startswith("s"):
                 return Observation(0.0, None, None, fault="run skipped by the operator")
         self._run_start = self.clock.now()  # observation times count from here until the run begins
         self._last_seen = None
@@ -167,7 +182,7 @@ class RobotBackend(Backend):
             try:
                 self.link.request(Message(Type.STOP, self.link.next_seq()))
             except LinkError as exc:
-                print(f"allibot: warning: could not stop the robot: {exc}", file=sys.stderr)
+                log.warning("could not stop the robot: %s", exc)
 
     def emergency_stop(self) -> None:
         for _ in range(3):  # fire and forget, a few times: no waiting for acks now
@@ -210,7 +225,7 @@ class RobotBackend(Backend):
         red_px, green_px = self.detector.detect(frame)
         t = stamp - self._run_start
         if red_px is not None and green_px is not None:
-            red, green = self.calibration.to_floor(red_px), self.calibration.to_floor(green_px)
+            red, green = self.floor_map.to_floor(red_px), self.floor_map.to_floor(green_px)
             self._last_seen = (red, green, stamp)
             return Observation(t, red, green)
         if self._last_seen is not None and stamp - self._last_seen[2] <= self.config.marker_lost_s:

@@ -360,6 +360,8 @@ def warnings_for(cfg: DictConfig) -> list[str]:
         )
     if not water and cfg.gait.name == "anguilliform":
         out.append("gait: anguilliform on land slithers on the passive wheels; the thesis walks with gait=trot")
+    if cfg.backend.get("calibration") is not None:
+        out.append("backend.calibration: deprecated, read for this release only; the new key is backend.floor_map")
     return out
 
 

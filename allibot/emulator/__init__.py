@@ -5,9 +5,9 @@ The robot's firmware is either its Python mirror (the default) or, with
 simavr (``firmware.py``); its body is the MuJoCo simulation (``robot.py``), run in real
 time. The camera (``camera.py``) is a pinhole camera 2.5 m above the course, drawn from
 the simulation and served as an MJPEG stream on 127.0.0.1, with optional noise; its
-calibration (the homography of the markers' plane) is written to a file.
+floor map (the homography of the markers' plane) is written to a file.
 
-When ready it prints ``serial: <path>``, ``camera: <url>``, ``calibration: <file>`` and
+When ready it prints ``serial: <path>``, ``camera: <url>``, ``floor_map: <file>`` and
 ``clock: <file>``: a host given ``backend.clock=<file>`` runs on the simulated clock, in
 lock-step with the emulator (``robot.py``); without it the emulator keeps the wall clock.
 Faults for tests: ``GET /fault?kind=occlude|stall|silence|corrupt|drop&seconds=S`` (red

@@ -52,10 +52,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--goal", type=float, default=1.0, help="goal distance (m), for the ground truth")
     parser.add_argument("--radius", type=float, default=0.05, help="acceptance radius (m), for the ground truth")
     parser.add_argument(
-        "--calibration",
+        "--floor-map",
         type=Path,
         default=None,
-        help="where to write the camera calibration (default: a temp folder)",
+        help="where to write the camera's floor map (default: a temp folder)",
     )
     args = parser.parse_args(argv)
     try:
@@ -73,15 +73,15 @@ def main(argv: list[str] | None = None) -> None:
     clock_file = Path(scratch.name) / "clock"
     robot = EmulatedRobot(args.overrides, make_firmware, args.goal, args.radius, clock_file)
     camera = CameraServer(robot, args.noise)
-    if args.calibration is None:
-        args.calibration = Path(scratch.name) / "calibration.json"
-    camera.calibration.save(args.calibration)
+    if args.floor_map is None:
+        args.floor_map = Path(scratch.name) / "floor_map.json"
+    camera.floor_map.save(args.floor_map)
     http = ThreadingHTTPServer(("127.0.0.1", args.port), camera.handler())
     for target in (robot.serial_loop, robot.control_loop, camera.render_loop, http.serve_forever):
         threading.Thread(target=target, daemon=True).start()
     print(f"serial: {robot.port}", flush=True)
     print(f"camera: http://127.0.0.1:{http.server_address[1]}/stream.mjpg", flush=True)
-    print(f"calibration: {args.calibration.resolve()}", flush=True)
+    print(f"floor_map: {args.floor_map.resolve()}", flush=True)
     print(f"clock: {clock_file}", flush=True)
     try:
         while True:

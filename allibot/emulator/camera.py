@@ -13,7 +13,7 @@ from urllib.parse import parse_qs, urlparse
 import cv2
 import numpy as np
 
-from allibot.vision.calibration import FloorCalibration
+from allibot.vision.floor_map import FloorMap
 
 if TYPE_CHECKING:
     from allibot.emulator.robot import EmulatedRobot
@@ -34,10 +34,10 @@ class PinholeCamera:
         v = HEIGHT / 2 - self.f * (xyz[:, 1] - self.center[1]) / depth
         return np.stack([u, v], axis=1)
 
-    def calibration(self, plane_z: float) -> FloorCalibration:
+    def floor_map(self, plane_z: float) -> FloorMap:
         floor = np.array([[0, -0.4], [1.2, -0.4], [1.2, 0.4], [0, 0.4]], float)
         pixels = self.project(np.column_stack([floor, np.full(4, plane_z)]))
-        return FloorCalibration.from_points(pixels, floor)
+        return FloorMap.from_points(pixels, floor)
 
 
 class CameraServer:
@@ -47,7 +47,7 @@ class CameraServer:
         self.robot, self.noise, self.fps = robot, noise, fps
         self.camera = PinholeCamera()
         marker_z = robot.geometry.link_height + robot.geometry.links[1].half_size[2]
-        self.calibration = self.camera.calibration(marker_z)
+        self.floor_map = self.camera.floor_map(marker_z)
         self.marker_z = marker_z
         self._jpeg = b""
         self._rng = np.random.default_rng(0)

@@ -23,8 +23,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from allibot.backends.config import RobotBackendConfig
 from allibot.core.errors import exit_with
-from allibot.vision.calibration import FloorCalibration
+from allibot.vision.floor_map import FloorMap
 
 TOOL = "allibot.floormap"
 
@@ -63,11 +64,11 @@ def grab(source: str) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m allibot.calibrate", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=f"python -m {TOOL}", description=__doc__.splitlines()[0])
     parser.add_argument("--camera", default="0", help="device index, video file or stream URL")
     parser.add_argument("--aruco", type=Path, help="JSON: ArUco id -> [x, y] on the floor (m)")
     parser.add_argument("--points", nargs="+", help="pixel=floor pairs 'u,v=x,y' (at least 4)")
-    parser.add_argument("--out", type=Path, default=Path("calibration.json"))
+    parser.add_argument("--out", type=Path, default=Path(RobotBackendConfig.floor_map))
     parser.add_argument("--save-frame", type=Path, help="also save the frame used, to read pixels from")
     args = parser.parse_args(argv)
     if (args.aruco is None) == (args.points is None):
@@ -80,9 +81,9 @@ def main(argv: list[str] | None = None) -> None:
             cv2.imwrite(str(args.save_frame), frame)
         pixels, floor = aruco_points(frame, json.loads(args.aruco.read_text()))
     try:
-        calibration = FloorCalibration.from_points(pixels, floor)
+        floor_map = FloorMap.from_points(pixels, floor)
     except ValueError as exc:
         exit_with(TOOL, f"{exc} ({len(pixels)} point(s) found)")
-    calibration.save(args.out)
-    error = max(float(np.linalg.norm(calibration.to_floor(p) - f)) for p, f in zip(pixels, floor, strict=True))
+    floor_map.save(args.out)
+    error = max(float(np.linalg.norm(floor_map.to_floor(p) - f)) for p, f in zip(pixels, floor, strict=True))
     print(f"wrote {args.out} from {len(pixels)} points; largest residual {1000 * error:.1f} mm", file=sys.stderr)

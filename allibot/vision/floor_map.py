@@ -1,7 +1,7 @@
-"""Pixel ↔ floor mapping by a homography from ≥ 4 reference points, saved as JSON.
+"""The floor map: pixel ↔ floor by a homography from ≥ 4 reference points, saved as JSON.
 
 The floor frame is the course frame (metres): origin at the start, x towards the goal,
-y to the left. ``python -m allibot.calibrate`` makes the file (docs/hardware.md).
+y to the left. ``python -m allibot.floormap`` makes the file (docs/hardware.md).
 """
 
 from __future__ import annotations
@@ -16,22 +16,22 @@ import numpy as np
 from allibot.core.errors import BackendFault
 
 
-class CalibrationError(BackendFault, ValueError):
-    """No usable calibration: the message names ``backend.calibration``."""
+class FloorMapError(BackendFault, ValueError):
+    """No usable floor map: the message names ``backend.floor_map``."""
 
 
 @dataclass(frozen=True)
-class FloorCalibration:
+class FloorMap:
     pixel_to_floor: np.ndarray  # 3x3 homography
 
     @classmethod
-    def from_points(cls, pixels: np.ndarray, floor: np.ndarray) -> FloorCalibration:
+    def from_points(cls, pixels: np.ndarray, floor: np.ndarray) -> FloorMap:
         pixels, floor = np.asarray(pixels, np.float64), np.asarray(floor, np.float64)
         if len(pixels) < 4 or len(pixels) != len(floor):
-            raise ValueError("calibration: give at least 4 pixel points and as many floor points")
+            raise ValueError("floor map: give at least 4 pixel points and as many floor points")
         matrix, _ = cv2.findHomography(pixels, floor, method=0)
         if matrix is None:
-            raise ValueError("calibration: the points are degenerate (collinear?); no homography")
+            raise ValueError("floor map: the points are degenerate (collinear?); no homography")
         return cls(matrix)
 
     def to_floor(self, pixel_xy: np.ndarray) -> np.ndarray:
@@ -48,11 +48,9 @@ class FloorCalibration:
         Path(path).write_text(json.dumps({"pixel_to_floor": self.pixel_to_floor.tolist()}, indent=2))
 
     @classmethod
-    def load(cls, path: Path) -> FloorCalibration:
+    def load(cls, path: Path) -> FloorMap:
         try:
             data = json.loads(Path(path).read_text())
             return cls(np.array(data["pixel_to_floor"], dtype=np.float64).reshape(3, 3))
         except (OSError, ValueError, KeyError) as exc:
-            raise CalibrationError(
-                f"backend.calibration: cannot read a calibration from '{path}' ({exc})"
-            ) from None
+            raise FloorMapError(f"backend.floor_map: cannot read a floor map from '{path}' ({exc})") from None
