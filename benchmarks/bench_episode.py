@@ -35,24 +35,24 @@ ROOT = Path(__file__).resolve().parents[1]
 def record_episode(exp: Experiment, seed: int) -> tuple[list, float, float]:
     """Run one episode, keeping each tick's servo setpoints; returns them, simulated and wall time."""
     backend, ticks = exp.backend, []
-    advance = backend._advance
-
-    def recording(duration, setpoint):
-        ticks.append(setpoint.copy())
-        return advance(duration, setpoint)
-
-    backend._advance = recording  # instrumentation for this benchmark only
     params = exp.baseline_params
     steering = steering_for(exp.cfg.guidance, exp.cfg.robot, params)
     start = time.perf_counter()
-    result = run_episode(backend, exp.gait, params, steering, exp.task, seed=seed)
+    result = run_episode(
+        backend,
+        exp.gait,
+        params,
+        steering,
+        exp.task,
+        seed=seed,
+        on_tick=lambda _: ticks.append(backend.tracked_rad),
+    )
     wall = time.perf_counter() - start
-    backend._advance = advance
     return ticks, result.travel_time_s, wall
 
 
 def replay_mujoco(backend, ticks: list, steps_per_tick: int) -> None:
-    model, data, actuators = backend.model, backend.data, backend._actuators
+    model, data, actuators = backend.model, backend.data, backend.actuator_ids
     for setpoint in ticks:
         data.ctrl[actuators] = setpoint
         for _ in range(steps_per_tick):
@@ -61,7 +61,7 @@ def replay_mujoco(backend, ticks: list, steps_per_tick: int) -> None:
 
 def replay_mujoco_nstep(backend, ticks: list, steps_per_tick: int) -> None:
     """The same motion, one C call of ``steps_per_tick`` steps per tick."""
-    model, data, actuators = backend.model, backend.data, backend._actuators
+    model, data, actuators = backend.model, backend.data, backend.actuator_ids
     for setpoint in ticks:
         data.ctrl[actuators] = setpoint
         mujoco.mj_step(model, data, nstep=steps_per_tick)
@@ -77,7 +77,7 @@ def held_mujoco(backend, steps: int) -> float:
 
 def replay_pybullet(backend, ticks: list, steps_per_tick: int) -> None:
     for setpoint in ticks:
-        backend._command(setpoint)
+        backend.command_servos(setpoint)
         for _ in range(steps_per_tick):
             pybullet.stepSimulation(physicsClientId=backend.client)
 

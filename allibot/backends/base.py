@@ -182,6 +182,7 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
         self.slope_deg = 0.0 if self.water is not None else slope_deg  # the water surface is level
         servo = geometry.servo
         self.servo_response = ServoResponse(servo.lag_s, servo.deadband_deg, len(JOINT_NAMES))
+        self.tracked_rad = np.zeros(len(JOINT_NAMES))
         self.energy_meter = ServoEnergyMeter(ServoElectricalModel.of(servo), len(JOINT_NAMES))
         # The root link's centre starts here: afloat at its draft, or standing on the ground.
         self.start_height = (
@@ -201,8 +202,10 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
 
     def advance(self, duration: float) -> Observation:
         """As ``Backend.advance``, the engine tracking the set-points as a real servo
-        receives them: deadband and lag (``robot.servo.deadband_deg``, ``lag_s``)."""
-        return self._advance(duration, self.servo_response.follow(self._setpoint, duration))
+        receives them: deadband and lag (``robot.servo.deadband_deg``, ``lag_s``). Those it
+        tracked (rad, JOINT_NAMES order) are ``tracked_rad`` until the next call."""
+        self.tracked_rad = self.servo_response.follow(self._setpoint, duration)
+        return self._advance(duration, self.tracked_rad)
 
     @abstractmethod
     def _build(self, terrain: TerrainConfig) -> None:

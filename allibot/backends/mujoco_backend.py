@@ -68,7 +68,8 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.servo_history.bind(self.model, self.data)
-        self._actuators = np.array([self.model.actuator(n).id for n in JOINT_NAMES])
+        # The servos' actuators in JOINT_NAMES order: data.ctrl[actuator_ids] are their set-points, rad.
+        self.actuator_ids = np.array([self.model.actuator(n).id for n in JOINT_NAMES])
         self._joint_qpos = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in JOINT_NAMES])
         self._red = self.model.site("red_marker").id
         self._green = self.model.site("green_marker").id
@@ -95,7 +96,7 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
         return self._observe()
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
-        self._ctrl[self._actuators] = setpoint_rad
+        self._ctrl[self.actuator_ids] = setpoint_rad
         timestep = self.model.opt.timestep
         remaining = max(1, round(duration / timestep))
         while remaining:  # one stretch a period, unless a caller's period is longer than the history

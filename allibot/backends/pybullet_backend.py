@@ -98,13 +98,14 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
         p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=c)
         for j in self._all_joints:
             p.resetJointState(self.robot, j, 0.0, 0.0, physicsClientId=c)
-        self._command(np.zeros(len(JOINT_NAMES)))
+        self.command_servos(np.zeros(len(JOINT_NAMES)))
         self._time = 0.0
         self._step(round(SETTLE_S / self.config.timestep))
         self._t0 = self._time
         return self._observe()
 
-    def _command(self, setpoint_rad: np.ndarray) -> None:
+    def command_servos(self, setpoint_rad: np.ndarray) -> None:
+        """Give the servos' position motors these set-points (rad, JOINT_NAMES order); no step is taken."""
         n = len(self._servos)
         pybullet.setJointMotorControlArray(
             self.robot,
@@ -158,7 +159,7 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
             p.applyExternalTorque(self.robot, link, water.torque[k].tolist(), p.WORLD_FRAME, physicsClientId=c)
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
-        self._command(setpoint_rad)
+        self.command_servos(setpoint_rad)
         steps = max(1, round(duration / self.config.timestep))
         torque, velocity = self.energy_meter.buffers(steps)
         self._step(steps, torque, velocity)
