@@ -44,6 +44,19 @@ def allibot(*args: str, cwd: Path, timeout: float = 300) -> subprocess.Completed
     )
 
 
+def succeed(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    """``python -m allibot *args``, which must exit 0 (a failure shows the end of its stderr)."""
+    out = allibot(*args, cwd=cwd, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out
+
+
+def run_record(run_dir: Path, *args: str, cwd: Path) -> dict:
+    """``python -m allibot *args`` into ``run_dir``, which must exit 0; the record it wrote there."""
+    succeed(*args, f"hydra.run.dir={run_dir}", cwd=cwd)
+    return read_record(run_dir)
+
+
 def start(cwd: Path, *args: str) -> subprocess.Popen:
     """``python -m allibot`` in the background."""
     return subprocess.Popen(

@@ -14,7 +14,7 @@ from allibot.core.errors import ConfigError
 from allibot.env.experiment import Experiment
 from allibot.sim2real.calibration import Simulator, held_out_indices, keys_at_bounds, msle, score
 from allibot.sim2real.measurements import Measurement, load_measurements
-from tests.allibot_cli import ROOT, allibot, assert_refused_in_one_line
+from tests.allibot_cli import ROOT, allibot, assert_refused_in_one_line, succeed
 
 # Points where the feet's grip shows in the speed (docs/calibration.md): fast, long strides.
 POINTS = [
@@ -43,7 +43,7 @@ def stand_in_measurements(path, grip: float) -> list[float]:
 def calibrate_foot_grip(tmp_path, data, bounds: str, evaluations: int) -> tuple:
     """``mode=calibrate`` of the feet's grip alone, in ``bounds``, on ``data``: its run dir and output."""
     run_dir = tmp_path / "fit"
-    out = allibot(
+    out = succeed(
         "mode=calibrate",
         f"calibrate.data={data}",
         "calibrate.fit=[robot.leg.foot_grip]",
@@ -54,7 +54,6 @@ def calibrate_foot_grip(tmp_path, data, bounds: str, evaluations: int) -> tuple:
         f"hydra.run.dir={run_dir}",
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
     return run_dir, out
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 from hydra import initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -11,7 +9,7 @@ from hydra.core.global_hydra import GlobalHydra
 from allibot.config.compose import CONF_DIR
 from allibot.config.help import app_help, config_groups
 from allibot.config.schema import register_configs
-from tests.allibot_cli import HEADER_KEYS, allibot, assert_refused_in_one_line
+from tests.allibot_cli import HEADER_KEYS, allibot, assert_refused_in_one_line, read_record, run_record, succeed
 
 
 def test_help_lists_the_config_groups(tmp_path):
@@ -57,7 +55,7 @@ def test_help_lists_the_groups_and_options_hydra_lists(tmp_path, monkeypatch):
 
 def test_evaluate_writes_the_result_contract(tmp_path):
     run_dir = tmp_path / "run"
-    out = allibot(
+    out = succeed(
         "mode=evaluate",
         "optimizer.repeats=2",
         "terrain=rough",
@@ -66,8 +64,7 @@ def test_evaluate_writes_the_result_contract(tmp_path):
         f"hydra.run.dir={run_dir}",
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
-    result = json.loads((run_dir / "result.json").read_text())
+    result = read_record(run_dir)
     for key in (
         *HEADER_KEYS,
         "params",
@@ -110,21 +107,15 @@ def test_a_users_own_config_folder_adds_options(tmp_path):
     terrain = tmp_path / "allibot_conf" / "terrain"
     terrain.mkdir(parents=True)
     (terrain / "grass.yaml").write_text("defaults:\n  - base_terrain\n  - _self_\nname: grass\nfriction: 0.6\n")
-    out = allibot(
-        "mode=evaluate",
-        "terrain=grass",
-        "optimizer.repeats=1",
-        "task.timeout_s=5",
-        f"hydra.run.dir={tmp_path / 'run'}",
-        cwd=tmp_path,
+    record = run_record(
+        tmp_path / "run", "mode=evaluate", "terrain=grass", "optimizer.repeats=1", "task.timeout_s=5", cwd=tmp_path
     )
-    assert out.returncode == 0, out.stderr
-    assert json.loads((tmp_path / "run" / "result.json").read_text())["terrain"] == "grass"
+    assert record["terrain"] == "grass"
 
 
 def test_water_with_a_slope_warns_in_one_line_and_runs_level(tmp_path):
     run_dir = tmp_path / "run"
-    out = allibot(
+    out = succeed(
         "mode=evaluate",
         "terrain=water",
         "gait=anguilliform",
@@ -134,7 +125,6 @@ def test_water_with_a_slope_warns_in_one_line_and_runs_level(tmp_path):
         f"hydra.run.dir={run_dir}",
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
     warnings = [line for line in out.stderr.splitlines() if line.startswith("allibot: warning:")]
     assert warnings == ["allibot: warning: slope: 5 is ignored on water (the surface is level)"]
-    assert json.loads((run_dir / "result.json").read_text())["terrain"] == "water"
+    assert read_record(run_dir)["terrain"] == "water"

@@ -15,7 +15,7 @@ import pytest
 from allibot.cli.evaluate import run_evaluate
 from allibot.physics.energy import ServoElectricalModel, ServoEnergyMeter
 from allibot.record.results import load_result, save_result
-from tests.allibot_cli import allibot, mlflow_runs
+from tests.allibot_cli import mlflow_runs, run_record
 from tests.backend_factory import SIM_BACKENDS
 from tests.energy_runs import G, idle_energy_j, robot_mass_kg, run_with_fault, short_run
 
@@ -118,17 +118,15 @@ def test_an_old_record_without_energy_loads_with_nulls(tmp_path, name):
 
 def test_an_optimization_records_energy_per_point_on_mlflow_and_in_the_report(tmp_path):
     run_dir = tmp_path / "run"
-    out = allibot(
+    record = run_record(
+        run_dir,
         "optimizer.max_evaluations=1",
         "optimizer.seed_points=1",
         "optimizer.repeats=2",
         "optimizer.confirm_repeats=0",
         "task.timeout_s=3",
-        f"hydra.run.dir={run_dir}",
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
-    record = json.loads((run_dir / "result.json").read_text())
     points = {"baseline": record["baseline"], **{f"trial-{t['index']:03d}": t for t in record["trials"]}}
     _, children = mlflow_runs(tmp_path, record["mlflow_run_id"])
     assert len(children) == len(points) == 2

@@ -33,7 +33,7 @@ from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import Decoder, Message, Nack, Type
 from allibot.robot.geometry import build_geometry
-from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start
+from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start, succeed
 from tests.emulator_process import backend_overrides, emulator_process, truth
 
 GOAL = 0.4
@@ -82,14 +82,13 @@ def fault_in_next_run(emu, kind: str, seconds: float, after_start_s: float = 1.5
 
 def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(emulator, tmp_path):
     before = len(truth(emulator)["runs"])
-    out = allibot(
+    succeed(
         *robot_args(
             emulator, tmp_path, "optimizer.max_evaluations=4", "optimizer.repeats=1", "optimizer.confirm_repeats=1"
         ),
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr[-3000:]
-    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    result = read_record(tmp_path / "run")
     assert result["backend"] == "robot" and len(result["trials"]) == 4
     assert all(t["status"] == "completed" for t in result["trials"])
     measured = [result["baseline"]["speeds_cm_s"][0]] + [t["speeds_cm_s"][0] for t in result["trials"]]
@@ -108,13 +107,11 @@ def test_an_emulated_robot_optimization_starts_from_a_simulated_prior_and_links_
     """Sim first, then the robot over serial and camera with the simulation as its prior."""
     short = [f"task.goal_distance_m={GOAL}", "optimizer.repeats=1", "optimizer.confirm_repeats=1"]
     sim = tmp_path / "sim"
-    out = allibot(*short, "optimizer.max_evaluations=3", f"hydra.run.dir={sim}", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-3000:]
-    out = allibot(
+    succeed(*short, "optimizer.max_evaluations=3", f"hydra.run.dir={sim}", cwd=tmp_path)
+    succeed(
         *robot_args(emulator, tmp_path, *short, "optimizer.max_evaluations=2", f"optimizer.prior={sim}"),
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr[-3000:]
     record, prior_record = read_record(tmp_path / "run"), read_record(sim)
     assert record["backend"] == "robot" and [t["generator"] for t in record["trials"]] == ["Sobol", "GP"]
     (source,) = record["prior"]["sources"]
@@ -140,9 +137,8 @@ def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
     emulator, tmp_path, kind, seconds, reason
 ):
     fault_in_next_run(emulator, kind, seconds)
-    out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-3000:]
-    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    succeed(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
+    result = read_record(tmp_path / "run")
     # The faulted run, kept with its reason, then run again (twice if the fault outlasts the first retry).
     failed = result["retried_reasons"]
     assert failed and all(f.startswith("failed: ") and reason in f for f in failed), failed
@@ -151,9 +147,8 @@ def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
 
 def test_corrupted_bytes_are_dropped_and_the_run_still_reaches_the_goal(emulator, tmp_path):
     fault_in_next_run(emulator, "corrupt", 0.8)
-    out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert json.loads((tmp_path / "run" / "result.json").read_text())["episode_statuses"] == ["reached"]
+    succeed(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
+    assert read_record(tmp_path / "run")["episode_statuses"] == ["reached"]
 
 
 def test_ctrl_c_sends_estop_first(emulator, tmp_path):

@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
-from tests.allibot_cli import HEADER_KEYS, allibot, assert_refused_in_one_line, mlflow_runs
+from tests.allibot_cli import HEADER_KEYS, allibot, assert_refused_in_one_line, mlflow_runs, run_record, succeed
 
 FAST = ["optimizer.repeats=1", "task.timeout_s=60"]
 
 
 def test_optimization_records_every_trial_once_in_result_and_mlflow(tmp_path):
     run_dir = tmp_path / "run"
-    out = allibot("optimizer.max_evaluations=6", "optimizer.repeats=2", f"hydra.run.dir={run_dir}", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    result = json.loads((run_dir / "result.json").read_text())
+    result = run_record(run_dir, "optimizer.max_evaluations=6", "optimizer.repeats=2", cwd=tmp_path)
     for key in (
         *HEADER_KEYS,
         "baseline",
@@ -64,8 +60,7 @@ def test_optimization_records_every_trial_once_in_result_and_mlflow(tmp_path):
 
 
 def test_a_two_value_sweep_makes_two_optimizations_grouped_in_mlflow(tmp_path):
-    out = allibot("-m", "optimizer.max_evaluations=3,4", *FAST, cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
+    succeed("-m", "optimizer.max_evaluations=3,4", *FAST, cwd=tmp_path)
     parents, _ = mlflow_runs(tmp_path)
     assert len(parents) == 2
     sweeps = {p.data.tags.get("sweep") for p in parents}
@@ -75,28 +70,23 @@ def test_a_two_value_sweep_makes_two_optimizations_grouped_in_mlflow(tmp_path):
 
 @pytest.mark.parametrize("strategy", ["sobol", "random"])
 def test_comparison_strategies_spend_the_same_budget(tmp_path, strategy):
-    run_dir = tmp_path / "run"
-    out = allibot(
-        f"optimizer={strategy}", "optimizer.max_evaluations=3", *FAST, f"hydra.run.dir={run_dir}", cwd=tmp_path
-    )
-    assert out.returncode == 0, out.stderr
-    trials = json.loads((run_dir / "result.json").read_text())["trials"]
+    trials = run_record(
+        tmp_path / "run", f"optimizer={strategy}", "optimizer.max_evaluations=3", *FAST, cwd=tmp_path
+    )["trials"]
     assert len(trials) == 3 and {t["generator"] for t in trials} == {strategy.capitalize()}
 
 
 def test_ei_per_second_plus_fits_its_timing_gp_on_every_measured_cost(tmp_path):
     run_dir = tmp_path / "run"
-    out = allibot(
+    result = run_record(
+        run_dir,
         "optimizer.acquisition=ei_per_second_plus",
         "optimizer.max_evaluations=3",
         "optimizer.seed_points=1",
         "optimizer.confirm_repeats=0",
         *FAST,
-        f"hydra.run.dir={run_dir}",
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
-    result = json.loads((run_dir / "result.json").read_text())
     assert [t["generator"] for t in result["trials"]] == ["Sobol", "GP", "GP"]
     assert all(point["seconds"] > 0 for point in [result["baseline"], *result["trials"]])
     log = (run_dir / "allibot.log").read_text()

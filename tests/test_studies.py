@@ -16,7 +16,7 @@ import pytest
 from allibot.config.schema import seed_points_for
 from allibot.report.study import load_from_mlflow
 from allibot.report.study import main as report_main
-from tests.allibot_cli import allibot, mlflow_runs
+from tests.allibot_cli import mlflow_runs, run_record, succeed
 
 SMALL = ["optimizer.max_evaluations=2", "optimizer.seed_points=2", "optimizer.repeats=1", "task.timeout_s=60"]
 
@@ -28,28 +28,25 @@ def test_ke_study_pairs_each_budget_with_the_thesis_seed_points(compose):
 
 
 def test_ke_study_records_the_resolved_seed_points(tmp_path):
-    run_dir = tmp_path / "run"
-    out = allibot(
+    record = run_record(
+        tmp_path / "run",
         "experiment=ke_study",
         "optimizer.max_evaluations=3",
         "optimizer.repeats=1",
         "task.timeout_s=60",
-        f"hydra.run.dir={run_dir}",
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
-    assert json.loads((run_dir / "result.json").read_text())["optimizer"]["seed_points"] == 3
+    assert record["optimizer"]["seed_points"] == 3
 
 
 @pytest.mark.parametrize("preset", ["slope_study", "ke_study", "terrain_study", "swim_study"])
 def test_every_preset_composes_and_passes_the_checks(tmp_path, preset):
-    out = allibot(f"experiment={preset}", "--cfg", "hydra", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
+    out = succeed(f"experiment={preset}", "--cfg", "hydra", cwd=tmp_path)
     assert "sweeper" in out.stdout and "params:" in out.stdout
 
 
 def test_parallel_slope_study_keeps_every_run_and_the_report_shows_speed_falling(tmp_path):
-    out = allibot(
+    succeed(
         "-m",
         "experiment=slope_study",
         "hydra/launcher=joblib",
@@ -60,7 +57,6 @@ def test_parallel_slope_study_keeps_every_run_and_the_report_shows_speed_falling
         "optimizer.max_evaluations=3",
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
     parents, children = mlflow_runs(tmp_path)
     assert len(parents) == 2 and len({p.data.tags["sweep"] for p in parents}) == 1
     assert (
@@ -124,7 +120,7 @@ def test_a_two_job_sweep_runs_on_a_local_ray_instance(tmp_path, ray_cluster, mon
     address, env = ray_cluster
     for key in ("RAY_AUTH_TOKEN_PATH", "RAY_USAGE_STATS_ENABLED"):
         monkeypatch.setenv(key, env[key])
-    out = allibot(
+    succeed(
         "-m",
         "hydra/launcher=ray_cluster",
         f"hydra.launcher.ray.init.address={address}",
@@ -132,7 +128,6 @@ def test_a_two_job_sweep_runs_on_a_local_ray_instance(tmp_path, ray_cluster, mon
         *SMALL,
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr[-3000:]
     results = sorted((tmp_path / "outputs" / "multirun").rglob("result.json"))
     assert len(results) == 2
     assert {json.loads(p.read_text())["slope_deg"] for p in results} == {-5.0, 5.0}

@@ -17,7 +17,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from allibot.sync.catch_up import main as sync_main
-from tests.allibot_cli import TINY, allibot, read_record, start, wait_for_record
+from tests.allibot_cli import TINY, read_record, start, succeed, wait_for_record
 from tests.mirrored import assert_mlflow_holds_the_record, points
 from tests.servers import MlflowServer, Postgres, emulated_robot
 
@@ -42,7 +42,7 @@ def lab_server(tmp_path_factory):
 
 def test_a_two_job_parallel_sweep_loses_no_run_on_a_postgresql_backed_server(lab_server, tmp_path):
     database, server = lab_server
-    out = allibot(
+    out = succeed(
         "-m",
         "seed=0,1",
         "hydra/launcher=joblib",
@@ -51,7 +51,6 @@ def test_a_two_job_parallel_sweep_loses_no_run_on_a_postgresql_backed_server(lab
         *TINY,
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr
     sweeps = list((tmp_path / "outputs" / "multirun").glob("*/*"))
     assert len(sweeps) == 1
     records = [read_record(Path(p).parent) for p in sorted(sweeps[0].glob("*/result.json"))]
