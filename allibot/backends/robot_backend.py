@@ -56,11 +56,11 @@ class RobotBackend(Backend):
       the serial (ZigBee) device, a pty or ``socket://host:port`` (default ``/dev/ttyUSB0``);
       ``baudrate`` (default 57600); ``camera`` device index, video file or stream URL
       (default ``"0"``); ``floor_map`` the floor homography file from
-      ``python -m allibot.floormap`` (default ``floor_map.json``; ``calibration``, its old
-      name, is read for one release); ``interactive`` prompt
-      the operator before each run (default true); ``max_frame_age_s`` newest frame older
-      than this, s: the camera stalled (default 0.5); ``marker_lost_s`` s a marker may stay
-      unseen, its last position held, before the run fails (default 1.0);
+      ``python -m allibot.floormap`` (``calibration``, its old name, is read for one
+      release); ``interactive`` prompt the operator before each run (default true);
+      ``max_frame_age_s`` newest frame older than this, s: the camera stalled (default 0.5);
+      ``marker_lost_s`` s a marker may stay unseen, its last position held, before the run
+      fails (default 1.0);
       ``status_timeout_s`` s without a STATUS frame: the link is down (default 1.5);
       ``clock`` the emulator's clock file (it prints ``clock: <file>``): every time and
       timeout is then read in simulated time, in lock-step with the emulator (default
