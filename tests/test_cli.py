@@ -9,7 +9,16 @@ from hydra.core.global_hydra import GlobalHydra
 from allibot.config.compose import CONF_DIR
 from allibot.config.help import app_help, config_groups
 from allibot.config.schema import register_configs
+from allibot.core.fast_exit import SWITCH, exit_now
 from tests.allibot_cli import HEADER_KEYS, allibot, assert_refused_in_one_line, read_record, run_record, succeed
+
+
+@pytest.mark.parametrize(("code", "status"), [(None, None), (3, 3), ("a message", "a message")])
+def test_with_the_fast_exit_switched_off_exit_now_is_sys_exit(monkeypatch, code, status):
+    monkeypatch.setenv(SWITCH, "0")
+    with pytest.raises(SystemExit) as exc:
+        exit_now(code)
+    assert exc.value.code == status
 
 
 def test_help_lists_the_config_groups(tmp_path):
