@@ -30,7 +30,8 @@ HEADER_KEYS = ("mode", "backend", "terrain", "slope_deg", "gait", "seed")  # doc
 
 
 def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT)}
+    """This checkout's package and Hydra plugins first, whichever checkout is installed."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "plugins")])}
 
 
 def allibot(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
