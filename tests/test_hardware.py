@@ -17,18 +17,23 @@ import threading
 import time
 import tty
 import urllib.request
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import serial
+from omegaconf import OmegaConf
 
-from allibot.backends.base import Observation
+from allibot.backends.robot_backend import PLACE_THE_ROBOT, OperatorAbort, RobotBackend
+from allibot.config.validate import warnings_for
 from allibot.core.clock import SharedClock
+from allibot.core.interfaces import Observation
 from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import Decoder, Message, Nack, Type
-from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start
+from allibot.robot.geometry import build_geometry
+from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start, succeed
 from tests.emulator_process import backend_overrides, emulator_process, truth
 
 GOAL = 0.4
@@ -77,14 +82,13 @@ def fault_in_next_run(emu, kind: str, seconds: float, after_start_s: float = 1.5
 
 def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(emulator, tmp_path):
     before = len(truth(emulator)["runs"])
-    out = allibot(
+    succeed(
         *robot_args(
             emulator, tmp_path, "optimizer.max_evaluations=4", "optimizer.repeats=1", "optimizer.confirm_repeats=1"
         ),
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr[-3000:]
-    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    result = read_record(tmp_path / "run")
     assert result["backend"] == "robot" and len(result["trials"]) == 4
     assert all(t["status"] == "completed" for t in result["trials"])
     measured = [result["baseline"]["speeds_cm_s"][0]] + [t["speeds_cm_s"][0] for t in result["trials"]]
@@ -103,13 +107,11 @@ def test_an_emulated_robot_optimization_starts_from_a_simulated_prior_and_links_
     """Sim first, then the robot over serial and camera with the simulation as its prior."""
     short = [f"task.goal_distance_m={GOAL}", "optimizer.repeats=1", "optimizer.confirm_repeats=1"]
     sim = tmp_path / "sim"
-    out = allibot(*short, "optimizer.max_evaluations=3", f"hydra.run.dir={sim}", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-3000:]
-    out = allibot(
+    succeed(*short, "optimizer.max_evaluations=3", f"hydra.run.dir={sim}", cwd=tmp_path)
+    succeed(
         *robot_args(emulator, tmp_path, *short, "optimizer.max_evaluations=2", f"optimizer.prior={sim}"),
         cwd=tmp_path,
     )
-    assert out.returncode == 0, out.stderr[-3000:]
     record, prior_record = read_record(tmp_path / "run"), read_record(sim)
     assert record["backend"] == "robot" and [t["generator"] for t in record["trials"]] == ["Sobol", "GP"]
     (source,) = record["prior"]["sources"]
@@ -135,9 +137,8 @@ def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
     emulator, tmp_path, kind, seconds, reason
 ):
     fault_in_next_run(emulator, kind, seconds)
-    out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-3000:]
-    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    succeed(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
+    result = read_record(tmp_path / "run")
     # The faulted run, kept with its reason, then run again (twice if the fault outlasts the first retry).
     failed = result["retried_reasons"]
     assert failed and all(f.startswith("failed: ") and reason in f for f in failed), failed
@@ -146,9 +147,8 @@ def test_a_fault_fails_that_run_with_its_reason_and_the_run_is_made_again(
 
 def test_corrupted_bytes_are_dropped_and_the_run_still_reaches_the_goal(emulator, tmp_path):
     fault_in_next_run(emulator, "corrupt", 0.8)
-    out = allibot(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert json.loads((tmp_path / "run" / "result.json").read_text())["episode_statuses"] == ["reached"]
+    succeed(*robot_args(emulator, tmp_path, "mode=evaluate", "optimizer.repeats=1"), cwd=tmp_path)
+    assert read_record(tmp_path / "run")["episode_statuses"] == ["reached"]
 
 
 def test_ctrl_c_sends_estop_first(emulator, tmp_path):
@@ -180,12 +180,12 @@ def test_ctrl_c_sends_estop_first(emulator, tmp_path):
 
 
 def test_a_port_with_no_robot_is_one_clear_line(tmp_path):
-    (tmp_path / "cal.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
+    (tmp_path / "floor_map.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
     out = allibot(
         "mode=evaluate",
         "backend=robot",
         "backend.port=/dev/nonexistent-allibot",
-        f"backend.calibration={tmp_path / 'cal.json'}",
+        f"backend.floor_map={tmp_path / 'floor_map.json'}",
         "backend.interactive=false",
         cwd=tmp_path,
     )
@@ -194,8 +194,31 @@ def test_a_port_with_no_robot_is_one_clear_line(tmp_path):
     assert len(lines) == 1 and "backend.port" in lines[0], out.stderr
 
 
-def test_emulator_calibration_file_exists(emulator):
-    assert Path(emulator["calibration"]).exists()
+def test_emulator_floor_map_file_exists(emulator):
+    assert Path(emulator["floor_map"]).exists()
+
+
+def test_the_operator_is_asked_through_the_prompt_the_backend_is_given(emulator, compose):
+    cfg = compose(*backend_overrides(emulator))
+    config = replace(OmegaConf.to_object(cfg.backend), interactive=True)
+    answers, asked = iter(["s", "a"]), []
+
+    def operator(question: str) -> str:
+        asked.append(question)
+        return next(answers)
+
+    with RobotBackend(config, build_geometry(cfg.robot), 1.0 / cfg.task.control_hz, prompt=operator) as backend:
+        assert backend.reset(seed=0).fault == "run skipped by the operator"
+        with pytest.raises(OperatorAbort):
+            backend.reset(seed=0)
+    assert asked == [PLACE_THE_ROBOT, PLACE_THE_ROBOT]
+
+
+def test_the_floor_maps_old_key_is_read_for_one_release_with_a_one_line_warning(compose):
+    cfg = compose("backend=robot", "backend.calibration=old.json")
+    assert OmegaConf.to_object(cfg.backend).floor_map == "old.json"
+    (warning,) = [w for w in warnings_for(cfg) if w.startswith("backend.calibration")]
+    assert "backend.floor_map" in warning and "\n" not in warning
 
 
 @pytest.fixture(scope="module")
@@ -281,13 +304,13 @@ def test_a_robot_of_the_old_protocol_is_refused_in_one_line(tmp_path):
 
     os.set_blocking(master, False)
     threading.Thread(target=old_robot, daemon=True).start()
-    (tmp_path / "cal.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
+    (tmp_path / "floor_map.json").write_text(json.dumps({"pixel_to_floor": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
     try:
         out = allibot(
             "mode=evaluate",
             "backend=robot",
             f"backend.port={port}",
-            f"backend.calibration={tmp_path / 'cal.json'}",
+            f"backend.floor_map={tmp_path / 'floor_map.json'}",
             "backend.interactive=false",
             cwd=tmp_path,
         )

@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from allibot.backends.base import SETTLE_S, Observation, SimulatorBackend, gravity_vector
+from allibot.backends.base import SETTLE_S, SimulatorBackend, gravity_vector
 from allibot.backends.config import PybulletBackendConfig, TerrainConfig
 from allibot.backends.urdf import robot_urdf
+from allibot.core.interfaces import Observation
 from allibot.robot.geometry import JOINT_NAMES
 
 
@@ -80,7 +81,7 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
         for j in self._wheels:  # passive: no motor holding the axle
             p.setJointMotorControl2(self.robot, j, p.VELOCITY_CONTROL, force=0, physicsClientId=c)
         self._markers = [(links[m.link], np.asarray(m.pos)) for m in (geometry.red_marker, geometry.green_marker)]
-        self._stall = geometry.servo["stall_torque_nm"]
+        self._stall = geometry.servo.stall_torque_nm
         self._spine = [links[link.name] for link in geometry.links]  # -1: the base (front torso)
         self._t0 = 0.0
         self._time = 0.0
@@ -97,13 +98,14 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
         p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=c)
         for j in self._all_joints:
             p.resetJointState(self.robot, j, 0.0, 0.0, physicsClientId=c)
-        self._command(np.zeros(len(JOINT_NAMES)))
+        self.command_servos(np.zeros(len(JOINT_NAMES)))
         self._time = 0.0
         self._step(round(SETTLE_S / self.config.timestep))
         self._t0 = self._time
         return self._observe()
 
-    def _command(self, setpoint_rad: np.ndarray) -> None:
+    def command_servos(self, setpoint_rad: np.ndarray) -> None:
+        """Give the servos' position motors these set-points (rad, JOINT_NAMES order); no step is taken."""
         n = len(self._servos)
         pybullet.setJointMotorControlArray(
             self.robot,
@@ -157,7 +159,7 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
             p.applyExternalTorque(self.robot, link, water.torque[k].tolist(), p.WORLD_FRAME, physicsClientId=c)
 
     def _advance(self, duration: float, setpoint_rad: np.ndarray) -> Observation:
-        self._command(setpoint_rad)
+        self.command_servos(setpoint_rad)
         steps = max(1, round(duration / self.config.timestep))
         torque, velocity = self.energy_meter.buffers(steps)
         self._step(steps, torque, velocity)

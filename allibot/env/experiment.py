@@ -18,9 +18,9 @@ import numpy as np
 from hydra.utils import instantiate
 
 from allibot.backends import Backend, backend_from_config
-from allibot.backends.base import Observation
 from allibot.backends.config import BackendConfig, MujocoBackendConfig, RobotBackendConfig, TerrainConfig
 from allibot.config.schema import AllibotConfig, GaitConfig, GuidanceConfig, RobotConfig, TaskConfig
+from allibot.core.interfaces import Observation
 from allibot.env.episode import EpisodeResult, run_episode, steering_for, task_from
 from allibot.gait.base import Gait
 from allibot.record.results import PointSummary

@@ -19,6 +19,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any, ClassVar
 
+from allibot.core.interfaces import EpisodeStatus
 from allibot.record.codec import decode, encode, flattened, omitted_when_null
 
 RESULT_FILE = "result.json"
@@ -27,6 +28,7 @@ SOBOL_GENERATOR, GP_GENERATOR = "Sobol", "GP"
 FAILED_SPEED_CM_S = 0.0  # what the GP is told of a GP point whose runs kept failing
 CONFIG_FILE = "config.yaml"  # the run's own resolved config, what resume runs with
 LOG_FILE = "allibot.log"  # the run's log: tracebacks and library chatter, beside the record
+MULTIRUN_FILE = "multirun.yaml"  # Hydra writes the sweep's own config there, atop a sweep directory
 
 
 class TrialStatus(StrEnum):
@@ -90,7 +92,7 @@ class PointSummary(EnergyMeasurement):
     @property
     def reached(self) -> int:
         """How many of the runs reached the goal."""
-        return self.episode_statuses.count("reached")
+        return self.episode_statuses.count(EpisodeStatus.REACHED)
 
     @property
     def runs(self) -> int:

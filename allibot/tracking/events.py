@@ -15,7 +15,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from allibot.backends.base import Observation
+from allibot.core.interfaces import Observation
 from allibot.record.results import Baseline, Confirmation, OptimizationResult, RunStatus, Trial
 
 

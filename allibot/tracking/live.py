@@ -19,8 +19,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
-from allibot.backends.base import Observation
 from allibot.core.errors import TrackingError
+from allibot.core.interfaces import Observation
 from allibot.tracking import messages
 from allibot.tracking.events import EpisodeFinished, PointStarted, RunListener
 
