@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import serial
-from omegaconf import OmegaConf
 
 from allibot.backends.robot_backend import PLACE_THE_ROBOT, OperatorAbort, RobotBackend
+from allibot.config.compose import compose_config
 from allibot.config.validate import warnings_for
 from allibot.core.clock import SharedClock
 from allibot.core.interfaces import Observation
@@ -200,7 +200,7 @@ def test_emulator_floor_map_file_exists(emulator):
 
 def test_the_operator_is_asked_through_the_prompt_the_backend_is_given(emulator, compose):
     cfg = compose(*backend_overrides(emulator))
-    config = replace(OmegaConf.to_object(cfg.backend), interactive=True)
+    config = replace(cfg.backend, interactive=True)
     answers, asked = iter(["s", "a"]), []
 
     def operator(question: str) -> str:
@@ -215,9 +215,9 @@ def test_the_operator_is_asked_through_the_prompt_the_backend_is_given(emulator,
 
 
 def test_the_floor_maps_old_key_is_read_for_one_release_with_a_one_line_warning(compose):
-    cfg = compose("backend=robot", "backend.calibration=old.json")
-    assert OmegaConf.to_object(cfg.backend).floor_map == "old.json"
-    (warning,) = [w for w in warnings_for(cfg) if w.startswith("backend.calibration")]
+    overrides = ("backend=robot", "backend.calibration=old.json")
+    assert compose(*overrides).backend.floor_map == "old.json"
+    (warning,) = [w for w in warnings_for(compose_config(list(overrides))) if w.startswith("backend.calibration")]
     assert "backend.floor_map" in warning and "\n" not in warning
 
 
