@@ -45,8 +45,7 @@ class Backend(ABC):
     Override points for a new backend (marked ``OVERRIDE``): ``_reset`` and ``_advance``
     (required; a ``SimulatorBackend`` also ``_build``); ``_on_command``, ``begin``, ``end``,
     ``emergency_stop``, ``close`` (optional, no-ops here), ``servo_energy`` (optional: not
-    measured here). A new backend also gets a config
-    dataclass (``allibot/backends/config.py``, registered in ``allibot/config/schema.py``),
+    measured here). A new backend also gets a config dataclass (``allibot/backends/config.py``, registered in ``allibot/config/schema.py``),
     a ``conf/backend/<name>.yaml`` and a branch in ``backend_from_config``.
     """
 
@@ -129,22 +128,22 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
     ``backend_from_config`` passes them from the composed config:
 
     - ``config``: the engine's ``SimulatorConfig`` subclass (``backend.<key>=...``);
-      ``start_jitter_m`` (m, default 0.01) and ``start_jitter_deg`` (deg, default 2.0) bound
-      the seeded, uniform noise of the start position (x and y) and heading.
+      ``start_jitter_m`` (m) and ``start_jitter_deg`` (deg) bound the seeded, uniform
+      noise of the start position (x and y) and heading.
     - ``geometry``: the ``RobotGeometry`` of ``conf/robot`` (links, legs, joint limits, servo).
     - ``terrain`` (``TerrainConfig``): ``friction`` is the ground's; with ``water`` set there
       is no ground and the shared water model (``allibot/physics/water.py``) pushes each
       spine link before every physics step.
     - ``slope_deg``: ground slope, deg, uphill (+x) positive: gravity is tilted and the
       ground stays the course plane. Ignored on water (the surface is level).
-    - ``control_period_s``: s between two commands (1 / ``task.control_hz``, 0.02 by
-      default); a servo turns at most its speed times this per command.
+    - ``control_period_s``: s between two commands (1 / ``task.control_hz``); a servo
+      turns at most its speed times this per command.
 
     **Action** ``apply(ControlCommand)``: 12 joint targets, deg, ``JOINT_NAMES`` order (4 body
     yaw joints head to tail, 4 hips, 4 knees), clipped and slewed here; it returns them.
 
     **Observation** (``reset``, ``advance``): ``time`` s since the start, after ``SETTLE_S``
-    (0.4 s) of settling; ``red_xy`` / ``green_xy`` in the course frame, m; ``tilt_deg`` of the
+    of settling; ``red_xy`` / ``green_xy`` in the course frame, m; ``tilt_deg`` of the
     front torso from the ground normal; ``joints_deg`` measured; ``height_m`` of the front
     torso's centre; ``finite`` False once the physics state has diverged.
 

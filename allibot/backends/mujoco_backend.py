@@ -28,13 +28,12 @@ BADQPOS, BADQVEL, BADQACC = (
 
 
 class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
-    """The Alli-bot in MuJoCo (``backend=mujoco``, the default), built through ``MjSpec`` from ``conf/robot``.
+    """The Alli-bot in MuJoCo (``backend=mujoco``), built through ``MjSpec`` from ``conf/robot``.
 
     **Arguments** ``MujocoBackend(config, geometry, terrain, slope_deg, control_period_s)``
-    (``SimulatorBackend`` describes the last four). ``config`` is a ``MujocoBackendConfig``:
-    ``timestep`` s per physics step, implicit-fast integrator (default 0.002);
-    ``solver_iterations`` (default 20); ``start_jitter_m`` (default 0.01 m) and
-    ``start_jitter_deg`` (default 2.0°).
+    (``SimulatorBackend`` describes the last four). ``config`` is a ``MujocoBackendConfig``
+    (``backend.<key>=``): ``timestep`` s per physics step of the implicit-fast integrator,
+    ``solver_iterations``, ``start_jitter_m`` (m) and ``start_jitter_deg`` (deg).
 
     **Action**: the 12 servos are position actuators (``robot.servo.kp_nm_per_rad``, damped
     by ``damping_ratio``, force-limited to ``stall_torque_nm``, with a rotor inertia) with
@@ -61,7 +60,7 @@ class MujocoBackend(SimulatorBackend[MujocoBackendConfig]):
             ground=self.water is None,
         )
         # The energy meter's τ and ω of every step of a period, from MuJoCo's own sensor history;
-        # the actuators in the model's order, the order the meter has always summed them in.
+        # the actuators in the model's order, which fixes the order the meter sums them in.
         steps_per_period = max(1, round(self.control_period_s / self.config.timestep))
         self.servo_history = ServoHistory([actuator.name for actuator in self.spec.actuators], steps_per_period)
         self.servo_history.add_sensors(self.spec)

@@ -26,11 +26,10 @@ class PybulletBackend(SimulatorBackend[PybulletBackendConfig]):
     """The Alli-bot in PyBullet (``backend=pybullet``), on a URDF generated from ``conf/robot``.
 
     **Arguments** ``PybulletBackend(config, geometry, terrain, slope_deg, control_period_s)``
-    (``SimulatorBackend`` describes the last four). ``config`` is a ``PybulletBackendConfig``:
-    ``timestep`` s per physics step (default 0.002); ``solver_iterations`` (default 50);
-    ``position_gain`` of Bullet's motor constraint (default 0.3); ``start_jitter_m``
-    (default 0.01 m) and ``start_jitter_deg`` (default 2.0°). The ground's friction is
-    multiplied by the robot's, which are 1.
+    (``SimulatorBackend`` describes the last four). ``config`` is a ``PybulletBackendConfig``
+    (``backend.<key>=``): ``timestep`` s per physics step, ``solver_iterations``,
+    ``position_gain`` of Bullet's motor constraint, ``start_jitter_m`` (m) and
+    ``start_jitter_deg`` (deg). The ground's friction is multiplied by the robot's, which are 1.
 
     **Action**: the 12 servos are Bullet's position motors, force-limited to
     ``robot.servo.stall_torque_nm``; the wheels' axles are free. ``apply`` returns the

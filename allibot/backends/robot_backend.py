@@ -53,20 +53,17 @@ class RobotBackend(Backend):
     whatever floor it stands on):
 
     - ``config`` (``RobotBackendConfig``, ``backend.<key>=`` on the command line): ``port``
-      the serial (ZigBee) device, a pty or ``socket://host:port`` (default ``/dev/ttyUSB0``);
-      ``baudrate`` (default 57600); ``camera`` device index, video file or stream URL
-      (default ``"0"``); ``floor_map`` the floor homography file from
+      the serial (ZigBee) device, a pty or ``socket://host:port``; ``baudrate``; ``camera``
+      device index, video file or stream URL; ``floor_map`` the floor homography file from
       ``python -m allibot.floormap`` (``calibration``, its old name, is read for one
-      release); ``interactive`` prompt the operator before each run (default true);
-      ``max_frame_age_s`` newest frame older than this, s: the camera stalled (default 0.5);
-      ``marker_lost_s`` s a marker may stay unseen, its last position held, before the run
-      fails (default 1.0);
-      ``status_timeout_s`` s without a STATUS frame: the link is down (default 1.5);
-      ``clock`` the emulator's clock file (it prints ``clock: <file>``): every time and
-      timeout is then read in simulated time, in lock-step with the emulator (default
-      empty: the wall clock).
+      release); ``interactive`` prompt the operator before each run; ``max_frame_age_s``
+      s: a newest frame older than this means the camera stalled; ``marker_lost_s`` s a
+      marker may stay unseen, its last position held, before the run fails;
+      ``status_timeout_s`` s without a STATUS frame: the link is down; ``clock`` the
+      emulator's clock file (it prints ``clock: <file>``): every time and timeout is then
+      read in simulated time, in lock-step with the emulator (empty: the wall clock).
     - ``geometry``: the ``RobotGeometry`` of ``conf/robot`` (the host's joint limits).
-    - ``control_period_s``: s between two commands (1 / ``task.control_hz``, default 0.02).
+    - ``control_period_s``: s between two commands (1 / ``task.control_hz``).
     - ``prompt``: asks the operator, when ``interactive``, to place the robot before each run;
       an answer starting with ``s`` skips the run, with ``a`` aborts (``OperatorAbort``). The
       backend itself reads and writes no terminal: a warning goes to its logger.
