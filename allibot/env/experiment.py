@@ -110,7 +110,8 @@ def mean_of_every_run(values: list[float | None]) -> float | None:
 
 
 def episode_seed(seed: int, point: int, repeat: int, attempt: int = 0) -> int:
-    """Independent, reproducible seed per (run seed, point, repeat, retry); first attempts as before."""
+    """Independent, reproducible seed per (run seed, point, repeat, retry). A first attempt's
+    entropy leaves the retry out, so its seed does not depend on whether retries exist."""
     entropy = [seed, point, repeat] + ([attempt] if attempt else [])
     return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
@@ -119,9 +120,8 @@ def workers_for(backend: BackendConfig, workers: int) -> int:
     """Episodes a point runs at once on ``backend``: ``workers`` (``optimizer.workers``), 0 meaning,
     on MuJoCo, one and a half per core of this job's share (all the cores, or ``cores / jobs`` when a
     launcher runs jobs beside it): an episode thread holds the GIL for about a third of each tick,
-    its Python, so three threads keep two cores busy where two leave them waiting on each other (the default
-    optimization: 24.5 s on 3 threads, 25.6 s on 2, 30.5 s on 1, side by side). A job with one
-    core runs one; PyBullet, which holds the GIL while it steps, runs one (threads would only
+    its Python, so three threads keep two cores busy where two leave them waiting on each other
+    (measured in docs/design.md, "Scale"). A job with one core runs one; PyBullet, which holds the GIL while it steps, runs one (threads would only
     take turns); a robot runs one."""
     if isinstance(backend, RobotBackendConfig):
         return 1
@@ -138,10 +138,28 @@ def workers_for(backend: BackendConfig, workers: int) -> int:
 class Experiment:
     """The task of one run: a backend driven by a gait under guidance, start to goal.
 
+    **Arguments** (keyword only; ``Experiment.of(cfg)`` takes them from the composed config):
+    ``robot`` (``robot``), ``terrain`` (``terrain``), ``slope_deg`` (``slope``, deg, uphill
+    positive), ``backend`` (``backend``), ``gait`` (``gait``: its ``pattern`` is
+    instantiated, its ``params`` are the baseline), ``guidance`` (``guidance``), ``task``
+    (``task``: goal, timeout, control rate), ``seed`` (``seed``), ``max_retries``
+    (``optimizer.max_retries``) and ``workers`` (engines at once, ``workers_for``).
+
+    **Promise**: ``evaluate_point(params, repeats, point)`` runs ``repeats`` episodes of one
+    parameter point and returns a ``PointResult`` (speeds in cm/s, energy in J, wall time in
+    s). A failed run (``failed``: physics blow-up, lost link or marker) is run again with a
+    fresh seed up to ``max_retries`` times; a timeout, flip or exit from the arena is a
+    result, kept as it is. What ends each run is ``allibot/env/episode.py``'s
+    (docs/episode.md).
+
     With ``workers`` > 1 the repeats of a point run at once, each worker on its own engine
     (threads: MuJoCo releases the GIL inside ``mj_step``; a PyBullet client per worker). A
     run's seed depends only on (seed, point, repeat, attempt) and ``reset`` rebuilds the
     engine's state, so the results and their order are those of one worker.
+
+    **Override points**: the config groups (``backend=``, ``gait=``, ``terrain=``,
+    ``guidance=``, ``task=``); a new gait is a ``Gait`` subclass named by ``gait.pattern``.
+    Call ``close()`` to release the engines.
     """
 
     def __init__(

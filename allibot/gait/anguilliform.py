@@ -11,7 +11,11 @@ from allibot.gait.trot import body_wave
 
 
 class AnguilliformGait(Gait):
-    """Travelling wave along the four body joints; steering through γ_B only.
+    """Travelling wave along the four body joints; steering through γ_B only (``gait=anguilliform``).
+
+    **Parameters** (``gait.params``): ``A_B`` body-joint amplitude (deg), ``T`` period (s),
+    ``phase_lag`` Δφ between body joints (cycles), ``tuck_hip`` and ``tuck_knee`` the legs'
+    fixed angles, swept back against drag (deg).
 
     ``phase_lag`` > 0 with eq. 5's ``+`` sign makes each joint lead the one in front of it
     by 2πΔφ, i.e. the wave runs from tail to head along joints indexed head to tail; the

@@ -38,7 +38,21 @@ class JointTargets:
 
 
 class Gait(ABC):
-    """A periodic joint-curve generator. Stateless: the same inputs give the same targets."""
+    """A periodic joint-curve generator. Stateless: the same inputs give the same targets.
+
+    **Configured by** ``conf/gait/<name>.yaml``: ``gait.pattern._target_`` names the class
+    (built without arguments), ``gait.params`` the baseline values of ``param_names`` and
+    ``gait.search_space`` the ranges the optimizer tunes (``allibot/gait/checks.py`` refuses
+    names not in ``param_names`` and angles past the joint limit ``angles`` names).
+
+    **Units**: angles in degrees, ``T`` (``PERIOD``) in s, phases in cycles; ``targets``
+    returns degrees, which the backend clips to the joint limits and slews to the servo's
+    speed. A gait never ends a run: the episode does (docs/episode.md).
+
+    **Override points**: a subclass sets ``name``, ``param_names`` and ``angles`` and
+    implements ``targets``. Only ``trot`` and ``anguilliform`` run on the robot, whose
+    firmware has its own copy of each (``backend=robot``).
+    """
 
     #: the gait's name (conf/gait/<name>.yaml; the firmware knows the same two)
     name: str = "gait"

@@ -47,12 +47,16 @@ def knee_lift(u: float) -> float:
 
 
 class TrotGait(Gait):
-    """Diagonal pairs (1, 4) and (2, 3) alternate; the body wave is eq. 5 with a phase.
+    """Diagonal pairs (1, 4) and (2, 3) alternate; the body wave is eq. 5 with a phase (``gait=trot``).
 
-    ``body_phase`` (cycles) shifts the body wave against the leg cycle. Its default comes
-    from the physics of the girdles (docs/gait.md): with the standing wave (Δφ = 0) the
-    front and rear girdles rotate so that each stance leg's shoulder or hip moves forward
-    while its foot is planted, lengthening the stride.
+    **Parameters** (``gait.params``): ``A_H`` hip amplitude, ``A_K`` knee lift, ``A_B``
+    body-joint amplitude (deg); ``T`` period (s); ``phase_lag`` Δφ between body joints and
+    ``body_phase`` the body wave's shift against the leg cycle (cycles). The baseline's
+    ``body_phase`` comes from the physics of the girdles (docs/gait.md): with the standing
+    wave (Δφ = 0) the front and rear girdles rotate so that each stance leg's shoulder or
+    hip moves forward while its foot is planted, lengthening the stride.
+
+    **Steering**: γ_B is added to every body joint, γ_L to every hip.
     """
 
     name = "trot"
