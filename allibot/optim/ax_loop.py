@@ -76,12 +76,31 @@ def not_a_partial_data_notice(record: logging.LogRecord) -> bool:
 
 
 class AxLoop:
-    """``prior``: the earlier runs' points (``optimizer.prior``); the GP's mean is then their
-    landscape, and ``optimizer.prior_seed_points`` Sobol points replace ``seed_points``.
+    """The optimizer: an Ax ``Client`` over the gait's search space, told every measured point.
+
+    **Arguments** (``AxLoop.of(cfg, prior)`` takes them from the config): ``opt`` the
+    ``optimizer`` section (strategy, K_S ``seed_points``, K_A ``acquisition``, K_D
+    ``deterministic``, ``noise``, ``incumbent``, ``exploration_ratio``, ``objectives``,
+    ``context``); ``search_space`` tuned name -> [low, high] (``gait.search_space``, the
+    gait's units); ``seed`` (``seed``); ``baseline_slope_deg`` (``slope``, deg); ``name``
+    the Ax experiment's; ``prior`` the earlier runs' points (``optimizer.prior``): the GP's
+    mean is then their landscape, and ``optimizer.prior_seed_points`` Sobol points replace
+    ``seed_points``.
+
+    **Promise**: ``next_trial`` gives a trial's index, tuned parameters and generating node;
+    ``tell`` gives Ax a point's mean speed (cm/s), and its cost of transport with two
+    objectives; ``replay`` rebuilds the same experiment from a record on resume (same
+    trials, order and indices); ``best_model``, ``pareto_front`` and ``recommend`` are
+    the model's recommendations; ``save`` writes Ax's snapshot beside the record. It never
+    decides when the run ends: the procedure counts the budget (``Optimization``).
 
     With ``optimizer.context=slope`` the experiment has one more range parameter, ``slope_deg`` over
     ``optimizer.context_range``, which every trial fixes (``next_trial``) and the record keeps
-    (``allibot.optim.context``); the tuned names stay the gait's."""
+    (``allibot.optim.context``); the tuned names stay the gait's.
+
+    **Override points**: the ``optimizer.*`` keys; a new acquisition or strategy is a node of
+    ``allibot.optim.strategy``.
+    """
 
     def __init__(
         self,

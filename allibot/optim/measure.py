@@ -11,9 +11,18 @@ from allibot.tracking.events import EpisodeFinished, Listeners, Point
 
 
 class Measurer:
-    """``point.repeats`` runs of a point at its slope (Ctrl-C cuts them short, the robot stopped); the
-    end of each run and every tick go to ``listeners``. With a context, the engines of each slope
-    are built when a point first runs there, through the backend factory."""
+    """The one component the procedure measures through: a ``Point`` in, its ``PointResult`` out.
+
+    **Arguments**: ``slope_deg`` the run's own slope (``slope``, deg), ``experiment`` its
+    engines (the baseline's), ``experiment_at`` builds the engines of another slope (with
+    ``optimizer.context``, when a point first runs there), ``interrupts`` and ``listeners``.
+
+    **Promise** ``measure(point)``: ``point.repeats`` runs of the point's parameters (the
+    baseline's with the tuned names replaced) at its slope, seeded by ``point.seed_point``, as
+    ``Experiment.evaluate_point`` runs them; the end of each run (``episode_finished``) and
+    every tick go to ``listeners``. Ctrl-C cuts the runs short with the robot stopped and is
+    raised here. ``close()`` releases every slope's engines.
+    """
 
     def __init__(
         self,

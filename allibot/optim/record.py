@@ -29,6 +29,19 @@ from allibot.record.results import (
 
 @dataclass
 class RunRecord:
+    """An optimization's ``result.json`` in ``run_dir`` and the only code that changes it.
+
+    **Arguments**: ``run_dir`` (the run's Hydra output folder, or ``resume=<run dir>``) and
+    ``result``, the typed record (``allibot.record.results``; the JSON's keys and units in
+    docs/results.md). ``start`` begins a new record, ``load`` reads a saved one.
+
+    **Promise**: every change that ends a step (``finish``, ``set_baseline``,
+    ``set_status``) saves the file atomically, so it is never half-written; ``best`` and
+    the improvement factor over the baseline are kept current, a point that reached the
+    goal in every run ranking above a faster one that did not. The budget spent counts
+    completed and failed trials; abandoned ones run again.
+    """
+
     run_dir: Path
     result: OptimizationResult
 

@@ -46,7 +46,26 @@ CONFIRMATION_POINT = 10_000  # the confirmation runs' seeds differ from every tr
 
 class Optimization:
     """The procedure over its parts: ``record`` the truth, ``ax`` the optimizer, ``measurer`` the
-    runs, ``listeners`` told of every point once the record holds it."""
+    runs, ``listeners`` told of every point once the record holds it.
+
+    **Arguments**: the ``Parts`` that ``assemble`` builds from the config, each from its own
+    section: the budget K_E (``optimizer.max_evaluations``), the runs per point
+    (``optimizer.repeats``) and at the confirmation (``optimizer.confirm_repeats``, 0 skips
+    it), ``resume=<run dir>`` to continue a saved run.
+
+    **Promise** ``run()``: the baseline, trials until K_E evaluations are spent, the
+    recommendation, then its confirmation (one per slope with ``optimizer.context``). Every
+    step is saved to ``result.json`` (docs/results.md; speeds in cm/s) before the subscribers
+    hear of it, so a run killed at any instant resumes without measuring a point twice.
+
+    **What ends a run**: the confirmation measured (``completed``); Ctrl-C (``interrupted``,
+    exit ``EXIT_INTERRUPTED``) or an unexpected error (``failed``, ``EXIT_FAILED``, the
+    traceback in ``allibot.log``): the running trial is abandoned, the record saved, and the
+    run can be resumed.
+
+    **Override points**: the ``optimizer.*`` keys; a new subscriber is a ``RunListener``
+    (``allibot.tracking.events``) added to the list in ``assemble``.
+    """
 
     def __init__(self, parts: Parts) -> None:
         self.record, self.ax, self.measurer, self.listeners = (
@@ -144,7 +163,7 @@ class Optimization:
         return self.measurer.measure(point)
 
     def _finished(self, point: Point, entry: Entry, measured: PointResult) -> None:
-        self.doing = Doing(Stage.MEASURING, point)  # in the record: a stop no longer abandons it
+        self.doing = Doing(Stage.MEASURING, point)  # in the record: a stop leaves it as measured
         trajectories = [episode.trajectory for episode in measured.episodes]
         self.listeners.point_finished(PointFinished(point, entry, trajectories, self.result))
 
