@@ -1,7 +1,7 @@
 """The operator's live page (``tracking.live=true``): the run as it happens, in a browser on this machine.
 
 A small HTTP server on 127.0.0.1 only, in a daemon thread, serves one page that polls
-``/state.json`` twice a second and draws: a top view of the course (the goal and its
+``/state.json`` and draws: a top view of the course (the goal and its
 radius, the two markers as the camera or the simulator reports them, the heading, the
 path so far), the current point (trial, parameters, run, elapsed time), the best-so-far
 curve, and the last fault. It answers GET only: nothing on it can change the run (Ctrl-C
@@ -95,7 +95,9 @@ class LiveState:
 
 
 class LivePage:
-    """Serves ``LiveState`` on ``http://127.0.0.1:<port>/`` until ``close``."""
+    """Serves ``LiveState`` on ``http://127.0.0.1:<port>/`` until ``close``: GET only, nothing on
+    the page can change the run. ``port`` is ``tracking.live_port`` (0 takes a free one, which
+    ``url`` says); a port that cannot be served raises ``TrackingError`` naming that key."""
 
     def __init__(self, state: LiveState, port: int) -> None:
         page = PAGE.read_bytes()
@@ -139,7 +141,14 @@ class LivePage:
 
 
 class LiveView(RunListener):
-    """The live page as a subscriber: serves ``state`` on ``port`` and follows every tick."""
+    """The live page as a subscriber (``tracking.live=true``): serves ``state`` on ``port`` and
+    follows every tick.
+
+    **Arguments**: ``goal_xy`` (m, course frame) and ``radius_m`` the goal and its acceptance
+    radius (``task``), ``port`` (``tracking.live_port``), ``budget`` K_E
+    (``optimizer.max_evaluations``) for the trial labels. It shows the markers of one engine
+    only (with several workers, the first); a failed run's reason is shown as the last fault.
+    """
 
     follows_ticks = True
 

@@ -140,7 +140,19 @@ class ChildRun:
 
 
 class RecordMirror:
-    """``gait_params``: the gait's fixed parameters, which every child run logs besides its tuned ones."""
+    """The record (``result``) shown in MLflow through ``tracker``; the record is the truth.
+
+    **Arguments**: ``tracker`` the store (``MlflowTracker``), ``result`` and ``save`` the
+    record and how to write it, ``parent`` the parent run's name, tags and params
+    (``optim.settings.parent_run``), ``gait_params`` the gait's fixed parameters
+    (``gait.params``), which every child run logs besides its tuned ones, ``run_dir`` the
+    run's folder (its artifacts), ``sweep`` the multirun it belongs to (a tag), if any.
+
+    **Promise** ``sync(live)``: the store holds exactly the record's runs afterwards; each
+    new run's id is saved to the record at once, so a sync run twice, or cut off and run
+    again, creates nothing twice. ``live``: the optimization is running, so an open child
+    run may be the point being measured and is left open.
+    """
 
     def __init__(
         self,
