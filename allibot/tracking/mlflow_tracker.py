@@ -63,16 +63,15 @@ def guarded(redundant_after_catch_up: bool = False, last_chance: bool = False) -
 class MlflowTracker:
     """One optimization's runs in an MLflow store, in the layout above (docs/results.md).
 
-    **Arguments**: ``uri`` the store (``tracking.uri``, resolved by ``store.resolve_uri``: a
-    folder's sqlite file or a server), ``experiment`` its MLflow experiment
+    **Arguments**: ``uri`` the store, a sqlite file or a server's URL (``tracking.uri``, as
+    ``store.resolve_uri`` gives it), ``experiment`` its MLflow experiment
     (``tracking.experiment``), ``notify`` where an outage is said (None: errors raise),
     ``hint`` appended to that line (how to catch up by hand).
 
     **Promise**: a store that cannot be opened raises ``TrackingError`` here, before the run
     writes anything. With ``notify``, a call during an outage is skipped, not raised; the
     guard (``self.guard``) catches up through ``RecordMirror.sync``. Speeds are logged in
-    cm/s, energies in J, times in s; parameters in the gait's units. It keeps no state the
-    record does not: ``result.json`` holds every run id.
+    cm/s, energies in J, times in s; parameters in the gait's units.
     """
 
     def __init__(

@@ -105,8 +105,8 @@ def create_sqlite_store(uri: str) -> None:
     under ``outputs/mlartifacts`` (a client left to itself puts ``Default`` in ``./mlruns``).
 
     The new file is a copy of ``empty_store_template()``: MLflow would otherwise run its
-    whole chain of schema migrations in every new store, 1.5-2.5 s of a run's start (and of
-    every test's). The copy is linked into place only where no store is yet, so a job that
+    whole chain of schema migrations in every new store, at the start of every run and test
+    (docs/tracking.md). The copy is linked into place only where no store is yet, so a job that
     races another for the same store keeps the one that won."""
     path = Path(uri.removeprefix("sqlite:///"))
     if path.exists():
@@ -171,7 +171,7 @@ def ensure_experiment(client, name: str, uri: str) -> str:
     """The experiment's id, creating it (artifact location, model-development kind) if needed."""
     existing = with_retry(lambda: client.get_experiment_by_name(name))
     if existing is not None:
-        if existing.tags.get(EXPERIMENT_KIND_TAG) is None:  # a store from before the tag
+        if existing.tags.get(EXPERIMENT_KIND_TAG) is None:  # an experiment made without the tag: add it
             with_retry(
                 lambda: client.set_experiment_tag(existing.experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
             )
