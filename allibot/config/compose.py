@@ -63,8 +63,8 @@ def load_saved_config(path: Path) -> AllibotConfig:
 def compose_saved(path: Path) -> DictConfig:
     """A run's saved ``config.yaml``, typed again: composed with the group options it names, its values on top.
 
-    The saved file is plain YAML; the run needs the typed schema behind every group. Keys
-    that an older version saved and the schema no longer has are dropped.
+    The saved file is plain YAML; the run needs the typed schema behind every group. Saved
+    keys the schema does not declare are dropped, so the run resumes on the schema in use.
     """
     saved = OmegaConf.load(path)
     choices = [f"{g}={saved[g].name}" for g in GROUPS if g in saved and "name" in saved[g]]

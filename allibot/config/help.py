@@ -2,7 +2,7 @@
 
 Hydra renders the same page, but it lists the groups by deep-copying its whole config
 repository (the typed schemas and Hydra's own included) once per group and option kind,
-about 85 copies: 1.5 s of a 2 s ``--help``. The groups are read here from where Hydra
+most of a ``--help``'s time (docs/design.md). The groups are read here from where Hydra
 reads them: the user's config folder (``allibot_conf``, ``ALLIBOT_CONFIG_DIR``), the
 project's ``conf/`` and the ConfigStore's schemas, Hydra's own ``hydra/`` groups left out as
 its page leaves them out of ``$APP_CONFIG_GROUPS``.

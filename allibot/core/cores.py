@@ -45,8 +45,7 @@ def limit_torch_threads() -> None:
 
     They fit tens of points: a second thread buys nothing there, and on a machine whose other
     core is busy it costs a great deal, each fit waiting at every barrier for the thread the
-    other process holds up (16 points, 3-D: 0.07 s on one thread, 1.3 s on two beside a busy
-    process; two threads only win from about 300 points). Set before torch is imported, or on
+    other process holds up (measured in docs/design.md, "Scale"). Set before torch is imported, or on
     it when a launcher's worker already has it."""
     threads = int(os.environ.setdefault("OMP_NUM_THREADS", "1"))
     torch = sys.modules.get("torch")

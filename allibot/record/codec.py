@@ -4,8 +4,8 @@ The encoder writes a dataclass as an object of its fields in declaration order: 
 values, lists and ``dict[str, ...]`` element by element, nested dataclasses as nested objects.
 The decoder reads one back through ``typing.get_type_hints``: nested dataclasses, ``X | None``,
 ``list[X]``, ``dict[str, X]`` and enums are rebuilt; other values are taken as they are. Keys the
-class does not declare are ignored and missing ones take the field's default, so a record written
-by an older or newer version loads.
+class does not declare are ignored and missing ones take the field's default, so a record with
+more or fewer keys than the class loads (what each key reads as then: docs/results.md).
 
 Field metadata changes the layout (``flattened``, ``omitted_when_null``), and a class can name
 properties it also writes (``ALSO_WRITTEN``), which the decoder ignores as it ignores any key

@@ -4,8 +4,8 @@ One dataclass per thing the file holds (a measured point, a trial, the baseline,
 best, an optimization, an evaluation), enums for the statuses, and one serializer and
 loader (``allibot.record.codec``, driven by the dataclasses). A trial, the baseline, a
 confirmation and an evaluation each hold their measured point, whose keys the JSON writes
-beside their own. Every reader and writer goes through these; the JSON keys are the ones
-users, scripts and the report already read, so a record written by earlier versions loads.
+beside their own. Every reader and writer goes through these; the JSON keys and what a
+missing key reads as are docs/results.md's, which users, scripts and the report rely on.
 Writes are crash-safe: temporary file, fsync, rename.
 """
 
@@ -60,7 +60,7 @@ class Header:
 @dataclass(kw_only=True)
 class EnergyMeasurement:
     """What the servos spent in each run of a point (one entry per run, in run order, null where not
-    measured) and its means; records of earlier versions have empty lists and null means."""
+    measured) and its means; a record without these keys loads with empty lists and null means."""
 
     robot_mass_kg: float | None = None  # m in the cost of transport: the configured robot's total mass
     displacements_m: list[float | None] = field(default_factory=list)  # along the course, x_o → the end
@@ -351,7 +351,7 @@ def reached_fraction(point: PointSummary | Best) -> float | None:
 
 
 Result = OptimizationResult | EvaluateResult
-_LEGACY_KEYS = {"statuses": "episode_statuses"}  # evaluate's spelling before the record was typed
+_LEGACY_KEYS = {"statuses": "episode_statuses"}  # another spelling an evaluate record may use (docs/results.md)
 
 
 def to_json(result: Result) -> dict[str, Any]:
