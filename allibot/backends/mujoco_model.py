@@ -28,7 +28,7 @@ def build_spec(
     spec.option.gravity = gravity_vector(slope_deg)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.iterations = solver_iterations
-    # Pyramidal cones: the same gait speeds as elliptic ones here at 1.5x the step rate.
+    # Pyramidal cones: the gait speeds of elliptic ones, at less cost per step (docs/backends.md).
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
 
     if ground:

@@ -1,6 +1,6 @@
 """``python -m allibot.emulator``: a simulated Alli-bot behind a pseudo-terminal, and its overhead camera.
 
-The robot's firmware is either its Python mirror (the default) or, with
+The robot's firmware is either its Python mirror or, with
 ``--firmware avr``, the real ``allibot.elf`` built from ``firmware/allibot`` and run in
 simavr (``firmware.py``); its body is the MuJoCo simulation (``robot.py``), run in real
 time. The camera (``camera.py``) is a pinhole camera 2.5 m above the course, drawn from

@@ -11,8 +11,7 @@ engine's position loop tracks:
   it by more than this (0: every change is followed);
 - ``lag_s``: first-order lag of the tracked set-point, time constant τ in seconds (0: none).
 
-With both at 0 (the defaults) the commanded set-points pass through unchanged, exactly as
-before these keys existed. Every simulation backend applies it the same way
+With both at 0 the commanded set-points pass through unchanged. Every simulation backend applies it the same way
 (``SimulatorBackend.advance``), so the keys mean the same thing on every engine.
 """
 

@@ -4,7 +4,7 @@ The measured points (``calibrate.data``: a run dir, a ``result.json`` or a CSV, 
 ``measurements``) are each simulated where they ran, with the run's own
 ``optimizer.repeats`` and the seeds ``mode=evaluate`` uses, so ``mode=evaluate
 calibration=<calibrated.yaml>`` at a measured point reproduces its ``after`` prediction.
-The keys ``calibrate.fit`` names (default: all of ``calibrate.parameters``, each
+The keys ``calibrate.fit`` names (null: all of ``calibrate.parameters``, each
 ``key: [low, high]``) are fitted by Bayesian optimization (Ax's default generation
 strategy; ``calibrate.evaluations`` fits, ``calibrate.seed_points`` of them Sobol; the
 model's own values tried first) on the mean squared log-speed error
