@@ -45,8 +45,9 @@ class Backend(ABC):
     Override points for a new backend (marked ``OVERRIDE``): ``_reset`` and ``_advance``
     (required; a ``SimulatorBackend`` also ``_build``); ``_on_command``, ``begin``, ``end``,
     ``emergency_stop``, ``close`` (optional, no-ops here), ``servo_energy`` (optional: not
-    measured here). A new backend also gets a config dataclass (``allibot/backends/config.py``, registered in ``allibot/config/schema.py``),
-    a ``conf/backend/<name>.yaml`` and a branch in ``backend_from_config``.
+    measured here). A new backend also gets a config dataclass (``allibot/backends/config.py``,
+    registered in ``allibot/config/schema.py``), a ``conf/backend/<name>.yaml`` and a branch
+    in ``backend_from_config``.
     """
 
     config: BackendConfig
@@ -160,6 +161,10 @@ class SimulatorBackend(Backend, Generic[SimulatorConfigT]):
     ``timeout`` (``task.timeout_s`` simulated), ``flipped`` (``tilt_deg`` above
     ``task.flip_tilt_deg``), ``left_arena`` (beyond ``task.arena_half_width_m`` beside the
     course or behind the start), ``failed`` (``finite`` False).
+
+    **Overrides** for a new engine: a ``SimulatorConfig`` subclass for its settings, and
+    ``_build`` (required) besides ``Backend``'s ``_reset`` and ``_advance``; each
+    ``_advance`` hands its steps' servo torques and joint velocities to ``energy_meter``.
     """
 
     config: SimulatorConfigT

@@ -121,8 +121,8 @@ def workers_for(backend: BackendConfig, workers: int) -> int:
     on MuJoCo, one and a half per core of this job's share (all the cores, or ``cores / jobs`` when a
     launcher runs jobs beside it): an episode thread holds the GIL for about a third of each tick,
     its Python, so three threads keep two cores busy where two leave them waiting on each other
-    (measured in docs/design.md, "Scale"). A job with one core runs one; PyBullet, which holds the GIL while it steps, runs one (threads would only
-    take turns); a robot runs one."""
+    (measured in docs/design.md, "Scale"). A job with one core runs one; PyBullet, which holds
+    the GIL while it steps, runs one (threads would only take turns); a robot runs one."""
     if isinstance(backend, RobotBackendConfig):
         return 1
     if workers:

@@ -33,7 +33,7 @@ PACKAGES = "apt-get install gcc-avr avr-libc binutils-avr arduino-core-avr simav
 MCU, F_CPU = "atmega328p", 16_000_000
 FLASH_BUDGET = 30_720  # the Nano's 32 KB less the bootloader
 RAM_BUDGET = 1_536  # static RAM + peak stack: a quarter of the 2 KB kept free
-CONTROL_PERIOD_S = 0.02  # the host's control tick (task.control_hz = 50)
+CONTROL_PERIOD_S = 0.02  # s, the host's control tick (1 / TaskConfig.control_hz)
 # A loop must also empty the 64-byte UART buffer before it fills (11 ms at 57600 baud).
 LOOP_BUDGET_CYCLES = int(F_CPU * CONTROL_PERIOD_S / 2)
 
