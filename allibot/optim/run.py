@@ -56,7 +56,8 @@ class Optimization:
     **Promise** ``run()``: the baseline, trials until K_E evaluations are spent, the
     recommendation, then its confirmation (one per slope with ``optimizer.context``). Every
     step is saved to ``result.json`` (docs/results.md; speeds in cm/s) before the subscribers
-    hear of it, so a run killed at any instant resumes without measuring a point twice.
+    hear of it, so a run killed at any instant resumes losing no completed point and
+    repeating none.
 
     **What ends a run**: the confirmation measured (``completed``); Ctrl-C (``interrupted``,
     exit ``EXIT_INTERRUPTED``) or an unexpected error (``failed``, ``EXIT_FAILED``, the
