@@ -7,23 +7,25 @@ the procedure (``allibot.optim.run``) reads as the procedure only.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from allibot.config.compose import config_yaml
 from allibot.config.preflight import load_checked_config
 from allibot.config.schema import AllibotConfig
 from allibot.core.progress import Progress
 from allibot.env.episode import task_from
-from allibot.env.experiment import Experiment
-from allibot.optim.ax_loop import AxLoop
 from allibot.optim.context import context_schedule
 from allibot.optim.interrupts import DeferredInterrupts
 from allibot.optim.measure import Measurer
 from allibot.optim.priors import PriorPoints, absolute_sources, prior_of
 from allibot.optim.record import RunRecord
-from allibot.optim.settings import parent_run, recorded_optimizer
+from allibot.optim.settings import acquisition_in_use, parent_run, recorded_optimizer, seed_points_in_use
 from allibot.record.results import CONFIG_FILE, ContextResult, Prior
 from allibot.tracking.events import Listeners, RunListener
 from allibot.tracking.lines import ProgressLines
@@ -31,10 +33,12 @@ from allibot.tracking.live import LiveView
 from allibot.tracking.messages import Plan
 from allibot.tracking.mirror import RecordMirror
 from allibot.tracking.mlflow_runs import MlflowRuns
-from allibot.tracking.mlflow_tracker import MlflowTracker
 from allibot.tracking.plots import Figures
-from allibot.tracking.store import resolve_uri
+from allibot.tracking.store import check_server, resolve_uri
 from allibot.tracking.trajectories import TrajectoryFiles
+
+if TYPE_CHECKING:  # Ax, torch and MLflow are imported once the first line is out (``assemble``)
+    from allibot.optim.ax_loop import AxLoop
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class Settings:
 @dataclass(frozen=True)
 class Parts:
     record: RunRecord
-    ax: AxLoop
+    ax: Callable[[], AxLoop]  # builds it: the procedure asks once it needs it, after the baseline
     measurer: Measurer
     listeners: Listeners
     interrupts: DeferredInterrupts
@@ -56,19 +60,20 @@ class Parts:
 
 
 def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str | None) -> Parts:
-    """With ``resume`` set, the run dir and the config are the saved run's."""
+    """With ``resume`` set, the run dir and the config are the saved run's.
+
+    The first line is said as soon as the record's header is made, before Ax, torch and MLflow are
+    imported (seconds); Ax then comes in on a thread while the engines are built and the baseline
+    runs (``mj_step`` releases the GIL), and is built once the procedure first needs it."""
     resumed = cfg.resume is not None
     if resumed:
         run_dir = Path(cfg.resume).resolve()
         cfg = load_checked_config(run_dir / CONFIG_FILE)
-    # The store first: a tracking.uri that cannot be used stops here, before any file is written.
+    # The store first: a tracking.uri that cannot be used stops here, before any file is written
+    # (a server that does not answer here; a store that cannot be opened below, before any run).
     # A tracking server lost later is said once and caught up with: the record is the truth.
-    tracker = MlflowTracker(
-        resolve_uri(cfg.tracking.uri),
-        cfg.tracking.experiment,
-        notify=progress.log,
-        hint=f" (or run: python -m allibot.sync {run_dir})",
-    )
+    uri = resolve_uri(cfg.tracking.uri)
+    check_server(uri)
     budget = cfg.optimizer.max_evaluations
     task = task_from(cfg.task)
     goal, radius = (float(task.goal_xy[0]), float(task.goal_xy[1])), cfg.task.acceptance_radius_m
@@ -77,20 +82,34 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
         cfg.optimizer.prior = absolute_sources(cfg.optimizer.prior)  # found again on resume, from anywhere
     prior = prior_of(cfg.optimizer, cfg.gait, cfg.tracking.uri)
     record = RunRecord.load(run_dir) if resumed else new_record(cfg, run_dir, prior)
+    names = list(cfg.gait.search_space)
+    seed_points = seed_points_in_use(cfg.optimizer, prior is not None)
+    plan = Plan(budget, seed_points, acquisition_in_use(cfg.optimizer), cfg.optimizer.repeats, run_dir, names)
+    mlflow: MlflowRuns | None = None
+    lines = ProgressLines(
+        progress, plan, lambda: mlflow.runs_page() if mlflow else None, live.url if live is not None else None
+    )
+    if not resumed:
+        lines.announce(record.result)
+    ax = ax_when_needed(cfg, prior)
+    from allibot.tracking.mlflow_tracker import MlflowTracker  # MLflow: 1-2 s of imports
+
+    tracker = MlflowTracker(
+        uri, cfg.tracking.experiment, notify=progress.log, hint=f" (or run: python -m allibot.sync {run_dir})"
+    )
+    from allibot.env.experiment import Experiment  # the engines' modules
+
     experiment = Experiment.of(cfg)
-    ax = AxLoop.of(cfg, prior)
     mirror = RecordMirror(tracker, record.result, record.save, parent_run(cfg), cfg.gait.params, run_dir, sweep)
     tracker.guard.catch_up = lambda: str(mirror.sync(live=True))
     mlflow = MlflowRuns(mirror, notify=progress.log)
-    names = list(cfg.gait.search_space)
-    plan = Plan(budget, ax.seed_points, ax.acquisition, cfg.optimizer.repeats, run_dir, names)
     # In this order: the files before MLflow, whose parent run carries them; the lines last.
     subscribers: list[RunListener] = [
         TrajectoryFiles(run_dir),
         Figures(run_dir, task.goal_xy, task.acceptance_radius_m, names),
         mlflow,
         *([live] if live is not None else []),
-        ProgressLines(progress, plan, mlflow.runs_page, live.url if live is not None else None),
+        lines,
     ]
     listeners = Listeners(subscribers)
     interrupts = DeferredInterrupts()
@@ -103,6 +122,30 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
         listeners,
     )
     return Parts(record, ax, measurer, listeners, interrupts, settings, resumed)
+
+
+def ax_when_needed(cfg: AllibotConfig, prior: PriorPoints | None) -> Callable[[], AxLoop]:
+    """The optimizer, built when first asked for; its modules (Ax, torch: seconds) are imported
+    from now on, on a thread, beside what the run does meanwhile."""
+    importing = threading.Thread(target=import_ax, name="import-ax", daemon=True)
+    import os
+
+    if not os.environ.get("NO_PRELOAD"):
+        importing.start()
+
+    def build() -> AxLoop:
+        if importing.is_alive():
+            importing.join()
+        from allibot.optim.ax_loop import AxLoop  # an import the thread failed is raised here
+
+        return AxLoop.of(cfg, prior)
+
+    return build
+
+
+def import_ax() -> None:
+    with contextlib.suppress(BaseException):  # the main thread imports it again and says what went wrong
+        import allibot.optim.ax_loop  # noqa: F401
 
 
 def new_record(cfg: AllibotConfig, run_dir: Path, prior: PriorPoints | None) -> RunRecord:

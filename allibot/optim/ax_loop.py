@@ -35,7 +35,8 @@ from allibot.optim.objectives import (
 from allibot.optim.pareto import front_of
 from allibot.optim.prior_gp import prior_weight
 from allibot.optim.priors import PriorPoints
-from allibot.optim.strategy import GP_NODE, PER_SECOND, acquisition_in_use, build_strategy
+from allibot.optim.settings import acquisition_in_use, seed_points_in_use
+from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
 from allibot.record.results import (
     FAILED_SPEED_CM_S,
     ModelBest,
@@ -116,8 +117,7 @@ class AxLoop:
         # What chooses the GP's points (the start line and the parent run's tag say it too).
         self.acquisition = acquisition_in_use(opt)
         self.client.configure_optimization(objective=ax_objective(opt), outcome_constraints=ax_bounds(opt) or None)
-        # K_S: with a prior, optimizer.prior_seed_points
-        self.seed_points = opt.seed_points if prior is None else opt.prior_seed_points
+        self.seed_points = seed_points_in_use(opt, prior is not None)  # K_S
         self.strategy = build_strategy(
             opt.strategy,
             self.acquisition,

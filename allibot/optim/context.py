@@ -13,7 +13,6 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy.stats import qmc
 
 from allibot.config.schema import OptimizerConfig
 
@@ -58,6 +57,8 @@ def posterior_mean_maximiser(
     """The tuned parameters in ``space`` where the model's mean speed at ``slope_deg`` is highest, with
     its predicted mean and standard error there. ``predict`` maps points (tuned names and the slope) to
     (mean, sem); ``sampled``: the gaits measured so far (at any slope), candidates too."""
+    from scipy.stats import qmc  # here, not at the start of every run (scipy: 0.7 s of imports)
+
     names = list(space)
     low = np.array([space[n][0] for n in names])
     high = np.array([space[n][1] for n in names])

@@ -19,11 +19,11 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from allibot.config.schema import AllibotConfig
 from allibot.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, append_traceback
 from allibot.core.progress import Progress
-from allibot.env.experiment import PointResult
 from allibot.optim.assemble import Parts, assemble
 from allibot.optim.context import recommended_slopes, slope_for
 from allibot.record.results import (
@@ -41,6 +41,10 @@ from allibot.tracking import messages
 from allibot.tracking.events import Entry, Kind, Point, PointFinished, PointStarted, RunStarted, RunStopped
 from allibot.tracking.messages import Doing, Stage
 
+if TYPE_CHECKING:
+    from allibot.env.experiment import PointResult
+    from allibot.optim.ax_loop import AxLoop
+
 CONFIRMATION_POINT = 10_000  # the confirmation runs' seeds differ from every trial's
 
 
@@ -49,14 +53,17 @@ class Optimization:
     runs, ``listeners`` told of every point once the record holds it."""
 
     def __init__(self, parts: Parts) -> None:
-        self.record, self.ax, self.measurer, self.listeners = (
-            parts.record,
-            parts.ax,
-            parts.measurer,
-            parts.listeners,
-        )
+        self.record, self.measurer, self.listeners = parts.record, parts.measurer, parts.listeners
         self.interrupts, self.settings, self.resumed = parts.interrupts, parts.settings, parts.resumed
         self.doing = Doing(Stage.STARTING)
+        self._build_ax, self._ax = parts.ax, None
+
+    @property
+    def ax(self) -> AxLoop:
+        """The optimizer, built when first needed: a new run's baseline is measured before it."""
+        if self._ax is None:
+            self._ax = self._build_ax()
+        return self._ax
 
     @property
     def result(self) -> OptimizationResult:
@@ -107,8 +114,8 @@ class Optimization:
         point = Point(Kind.BASELINE, self.measurer.baseline_params, self.settings.repeats, seed_point=0)
         measured = self._measure(point, None)
         summary = measured.summary()
-        self.ax.attach_baseline(summary)
         self._finished(point, self.record.set_baseline(summary, self.result.baseline_mlflow_run_id), measured)
+        self.ax.attach_baseline(summary)  # Ax is first needed here: its line is out (a resume replays it)
 
     def _trial(self) -> None:
         n = self.record.used_budget() + 1

@@ -1,4 +1,6 @@
-"""The optimizer settings as the record keeps them, and the parent run MLflow shows for a config."""
+"""The optimizer settings as the record keeps them, and the parent run MLflow shows for a config.
+
+Read from the config alone, without Ax: the first line of a run says them before Ax is imported."""
 
 from __future__ import annotations
 
@@ -7,10 +9,21 @@ from enum import Enum
 from typing import Any
 
 from allibot.config.schema import AllibotConfig, OptimizerConfig
-from allibot.optim.strategy import acquisition_in_use
+from allibot.optim.objectives import is_multi_objective
 from allibot.tracking.mirror import ParentRun
 
 CONTEXT_KEYS = ("context", "context_range", "context_schedule")  # left out of a run without a context
+MULTI_OBJECTIVE_ACQUISITION = "qlognehvi"  # with two objectives, in place of optimizer.acquisition
+
+
+def acquisition_in_use(opt: OptimizerConfig) -> str:
+    """What chooses the GP's points: ``optimizer.acquisition``, or qLogNEHVI with two objectives."""
+    return MULTI_OBJECTIVE_ACQUISITION if is_multi_objective(opt) else opt.acquisition.value
+
+
+def seed_points_in_use(opt: OptimizerConfig, with_prior: bool) -> int:
+    """K_S: ``optimizer.seed_points``, or ``optimizer.prior_seed_points`` with a prior."""
+    return opt.prior_seed_points if with_prior else opt.seed_points
 
 
 def plain(value: Any) -> Any:

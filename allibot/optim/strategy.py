@@ -21,12 +21,12 @@ from botorch.acquisition import (
 from botorch.acquisition.multi_objective.logei import qLogNoisyExpectedHypervolumeImprovement
 from botorch.models import SingleTaskGP
 
-from allibot.config.schema import Acquisition, Incumbent, OptimizerConfig, Strategy
+from allibot.config.schema import Acquisition, Incumbent, Strategy
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 from allibot.optim.kernel import kernel_options
-from allibot.optim.objectives import is_multi_objective
 from allibot.optim.prior_gp import PriorGP
 from allibot.optim.priors import PriorPoints
+from allibot.optim.settings import MULTI_OBJECTIVE_ACQUISITION
 from allibot.record.results import GP_GENERATOR, SOBOL_GENERATOR
 
 ACQUISITION_CLASSES = {
@@ -52,15 +52,9 @@ register_acquisition_function(qLogNoisyExpectedHypervolumeImprovement)
 
 PLUS_ACQUISITIONS = (Acquisition.ei_plus, Acquisition.ei_per_second_plus)  # with MATLAB's over-exploitation rule
 PER_SECOND = Acquisition.ei_per_second_plus  # EI per predicted second of evaluation, the costs from AxLoop
-MULTI_OBJECTIVE_ACQUISITION = "qlognehvi"  # with two objectives, in place of optimizer.acquisition
 
 # The generation nodes' names, as the record's trials show them.
 SOBOL_NODE, GP_NODE = SOBOL_GENERATOR, GP_GENERATOR
-
-
-def acquisition_in_use(opt: OptimizerConfig) -> str:
-    """What chooses the GP's points: ``optimizer.acquisition``, or qLogNEHVI with two objectives."""
-    return MULTI_OBJECTIVE_ACQUISITION if is_multi_objective(opt) else opt.acquisition.value
 
 
 def sobol_node(n_seed: int, seed: int, then: str | None) -> GenerationNode:

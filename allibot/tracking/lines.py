@@ -26,12 +26,18 @@ class ProgressLines(RunListener):
         self, progress: Progress, plan: Plan, runs_page: Callable[[], str | None], live_url: str | None
     ) -> None:
         self.progress, self.plan, self.runs_page, self.live_url = progress, plan, runs_page, live_url
+        self._announced = False
+
+    def announce(self, result: OptimizationResult) -> None:
+        """The first line of a new run, said before the run starts (while its parts are still built)."""
+        self.progress.log(messages.started(result, self.plan))
+        self._announced = True
 
     def run_started(self, event: RunStarted) -> None:
         result = event.result
         if event.resumed:
             self.progress.log(messages.resumed(self.plan, event.used))
-        else:
+        elif not self._announced:
             self.progress.log(messages.started(result, self.plan))
         if result.prior is not None:
             self.progress.log(messages.prior_line(result.prior))

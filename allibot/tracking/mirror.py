@@ -13,7 +13,7 @@ import subprocess
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from allibot.config.compose import CONF_DIR
 from allibot.record.results import (
@@ -26,7 +26,9 @@ from allibot.record.results import (
     reached_fraction,
 )
 from allibot.tracking.events import Kind
-from allibot.tracking.mlflow_tracker import MlflowTracker
+
+if TYPE_CHECKING:  # MLflow is imported where the tracker is made (allibot.optim.assemble)
+    from allibot.tracking.mlflow_tracker import MlflowTracker
 
 ARTIFACT_SUFFIXES = (".json", ".yaml", ".png")  # the record, its config, the Ax experiment, the figures
 PARENT_STATUS = {RunStatus.COMPLETED: "FINISHED", RunStatus.INTERRUPTED: "KILLED", RunStatus.FAILED: "FAILED"}
