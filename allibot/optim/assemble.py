@@ -7,9 +7,7 @@ the procedure (``allibot.optim.run``) reads as the procedure only.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,8 +61,7 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
     """With ``resume`` set, the run dir and the config are the saved run's.
 
     The first line is said as soon as the record's header is made, before Ax, torch and MLflow are
-    imported (seconds); Ax then comes in on a thread while the engines are built and the baseline
-    runs (``mj_step`` releases the GIL), and is built once the procedure first needs it."""
+    imported (seconds); Ax is built once the procedure first needs it, after the baseline."""
     resumed = cfg.resume is not None
     if resumed:
         run_dir = Path(cfg.resume).resolve()
@@ -125,27 +122,19 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
 
 
 def ax_when_needed(cfg: AllibotConfig, prior: PriorPoints | None) -> Callable[[], AxLoop]:
-    """The optimizer, built when first asked for; its modules (Ax, torch: seconds) are imported
-    from now on, on a thread, beside what the run does meanwhile."""
-    importing = threading.Thread(target=import_ax, name="import-ax", daemon=True)
-    import os
+    """The optimizer, built (and Ax and torch imported, seconds) when the procedure first asks for it.
 
-    if not os.environ.get("NO_PRELOAD"):
-        importing.start()
+    Importing Ax on a thread while the baseline runs was measured (benchmarks/bench_startup.py, side
+    by side with the checkout before): the default run's exit time did not change (ratio 1.00 with
+    the thread, 0.99 without) and the baseline's line came later (0.83 against 0.50), the import
+    holding the GIL the episode loop needs between ``mj_step`` calls. So it is imported here, after."""
 
     def build() -> AxLoop:
-        if importing.is_alive():
-            importing.join()
-        from allibot.optim.ax_loop import AxLoop  # an import the thread failed is raised here
+        from allibot.optim.ax_loop import AxLoop
 
         return AxLoop.of(cfg, prior)
 
     return build
-
-
-def import_ax() -> None:
-    with contextlib.suppress(BaseException):  # the main thread imports it again and says what went wrong
-        import allibot.optim.ax_loop  # noqa: F401
 
 
 def new_record(cfg: AllibotConfig, run_dir: Path, prior: PriorPoints | None) -> RunRecord:
