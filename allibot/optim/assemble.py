@@ -89,17 +89,10 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
     if not resumed:
         lines.announce(record.result)
     ax = ax_when_needed(cfg, prior)
-    from allibot.tracking.mlflow_tracker import MlflowTracker  # MLflow: 1-2 s of imports
-
-    tracker = MlflowTracker(
-        uri, cfg.tracking.experiment, notify=progress.log, hint=f" (or run: python -m allibot.sync {run_dir})"
-    )
+    mlflow = mlflow_runs(cfg, uri, record, run_dir, sweep, progress)
     from allibot.env.experiment import Experiment  # the engines' modules
 
     experiment = Experiment.of(cfg)
-    mirror = RecordMirror(tracker, record.result, record.save, parent_run(cfg), cfg.gait.params, run_dir, sweep)
-    tracker.guard.catch_up = lambda: str(mirror.sync(live=True))
-    mlflow = MlflowRuns(mirror, notify=progress.log)
     # In this order: the files before MLflow, whose parent run carries them; the lines last.
     subscribers: list[RunListener] = [
         TrajectoryFiles(run_dir),
@@ -121,13 +114,24 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
     return Parts(record, ax, measurer, listeners, interrupts, settings, resumed)
 
 
-def ax_when_needed(cfg: AllibotConfig, prior: PriorPoints | None) -> Callable[[], AxLoop]:
-    """The optimizer, built (and Ax and torch imported, seconds) when the procedure first asks for it.
+def mlflow_runs(
+    cfg: AllibotConfig, uri: str, record: RunRecord, run_dir: Path, sweep: str | None, progress: Progress
+) -> MlflowRuns:
+    """The MLflow subscriber on its store, which catches up with the record after an outage."""
+    from allibot.tracking.mlflow_tracker import MlflowTracker  # MLflow's imports: after the first line
 
-    Importing Ax on a thread while the baseline runs was measured (benchmarks/bench_startup.py, side
-    by side with the checkout before): the default run's exit time did not change (ratio 1.00 with
-    the thread, 0.99 without) and the baseline's line came later (0.83 against 0.50), the import
-    holding the GIL the episode loop needs between ``mj_step`` calls. So it is imported here, after."""
+    tracker = MlflowTracker(
+        uri, cfg.tracking.experiment, notify=progress.log, hint=f" (or run: python -m allibot.sync {run_dir})"
+    )
+    mirror = RecordMirror(tracker, record.result, record.save, parent_run(cfg), cfg.gait.params, run_dir, sweep)
+    tracker.guard.catch_up = lambda: str(mirror.sync(live=True))
+    return MlflowRuns(mirror, notify=progress.log)
+
+
+def ax_when_needed(cfg: AllibotConfig, prior: PriorPoints | None) -> Callable[[], AxLoop]:
+    """The optimizer, built (Ax and torch imported) when the procedure first asks for it, after the
+    baseline: importing Ax on a thread beside the baseline does not pay, the import holding the GIL
+    that the episode loop needs between engine steps (docs/design.md, "Start-up")."""
 
     def build() -> AxLoop:
         from allibot.optim.ax_loop import AxLoop
