@@ -120,12 +120,96 @@ def test_held_out_points_are_a_count_or_a_fraction_and_leave_one_to_fit():
     [
         ("mode=calibrate", "calibrate.data"),
         ("mode=calibrate calibrate.data=x.csv calibrate.fit=[robot.no_such_key]", "calibrate.fit"),
-        ("mode=calibrate calibrate.data=x.csv calibrate.parameters={robot.nope:[0,1]}", "calibrate.parameters"),
+        (
+            "mode=calibrate calibrate.data=x.csv calibrate.parameters={robot.nope:[0,1]}",
+            "calibrate.parameters: 'robot.nope' is not a numeric config key",
+        ),
+        (
+            "mode=calibrate calibrate.data=x.csv calibrate.parameters={terrain.friction:[1.5,0.3]}",
+            "calibrate.parameters: 'terrain.friction' expects [low, high]",
+        ),
+        (
+            "mode=calibrate calibrate.prameters={terrain.friction:[0,1]}",
+            "calibrate: 'prameters' is not one of its keys",
+        ),
         ("calibration=no_such_file.yaml", "calibration"),
     ],
 )
 def test_bad_calibration_settings_are_one_line(tmp_path, override, key):
     assert_refused_in_one_line(tmp_path, override, key)
+
+
+def test_a_dict_override_adds_keys_to_calibrate_parameters_with_int_or_float_bounds(tmp_path):
+    """As docs/calibration.md writes it: no '+', the defaults kept, integer bounds as floats."""
+    out = succeed(
+        "mode=calibrate",
+        "calibrate.data=x.csv",
+        "calibrate.parameters={terrain.friction:[0.3,1.5],robot.leg.thigh_length:[0.05,0.13],gait.params.A_H:[15,45]}",
+        "--cfg",
+        "job",
+        cwd=tmp_path,
+    )
+    parameters = yaml.safe_load(out.stdout)["calibrate"]["parameters"]
+    assert parameters["terrain.friction"] == [0.3, 1.5]
+    assert parameters["gait.params.A_H"] == [15, 45]
+    assert parameters["robot.leg.foot_grip"] == [0.3, 1.5]  # the defaults stay
+    cfg = typed(compose_config(["calibrate.parameters={gait.params.A_H:[15,45]}"]))
+    assert cfg.calibrate.parameters["gait.params.A_H"] == [15, 45]
+
+
+def test_the_generic_override_error_keeps_its_cause():
+    from omegaconf.errors import ValidationError
+
+    from allibot.config.errors import one_line
+
+    try:
+        try:
+            raise ValidationError("Value 15 (int) is incompatible with type hint 'float'")
+        except ValidationError as cause:
+            raise RuntimeError("Could not override 'calibrate.parameters'.\nTo append ...") from cause
+    except RuntimeError as exc:
+        line = one_line(exc)
+    assert line.startswith("calibrate.parameters: ") and "Value 15 (int) is incompatible" in line
+    assert "no such config key" not in line
+
+
+def test_a_gait_parameter_another_rows_gait_lacks_rides_along():
+    """gait.params.A_H is set on a trot row and not applied to an anguilliform row (no A_H)."""
+    trot = Measurement(POINTS[0], 1.0)
+    water = Measurement({"A_B": 29.0, "T": 5.9}, 1.0, terrain="water", gait="anguilliform")
+    simulator = Simulator(load_config([]))
+    values = {"gait.params.A_H": 40.0, "robot.leg.thigh_length": 0.11}
+    assert simulator.config_for(values, trot).gait.params["A_H"] == 40.0
+    swim = simulator.config_for(values, water)
+    assert swim.gait.params == load_config(["gait=anguilliform"]).gait.params and "A_H" not in swim.gait.params
+    assert swim.robot.leg.thigh_length == 0.11  # the keys it has still apply
+    assert simulator.not_applied(list(values), [trot, water]) == {"gait.params.A_H": [water]}
+
+
+def test_the_docs_thesis_fit_runs_with_a_row_of_another_gait(tmp_path):
+    """docs/calibration.md's command (tiny budget) on a trot row and the water row: it runs, says
+    which rows ride along, and fits the gait parameter."""
+    data = tmp_path / "rows.csv"
+    data.write_text(
+        "terrain,slope_deg,gait,A_K,A_B,T,speed_cm_s\nrough,0,trot,29,22,3.06,11.27\nwater,0,anguilliform,,29,5.92,15.43\n"
+    )
+    run_dir = tmp_path / "fit"
+    out = succeed(
+        "mode=calibrate",
+        f"calibrate.data={data}",
+        "calibrate.parameters={robot.leg.thigh_length:[0.05,0.13],gait.params.A_H:[15,45]}",
+        "calibrate.fit=[robot.leg.thigh_length,gait.params.A_H,robot.leg.foot_grip]",
+        "calibrate.evaluations=1",
+        "calibrate.seed_points=1",
+        "optimizer.repeats=1",
+        "task.timeout_s=20",
+        f"hydra.run.dir={run_dir}",
+        cwd=tmp_path,
+    )
+    assert "gait.params.A_H is not in the config of 1 point(s) (row 2" in out.stderr
+    record = json.loads((run_dir / "calibration.json").read_text())
+    assert set(record["parameters"]) == {"robot.leg.thigh_length", "gait.params.A_H", "robot.leg.foot_grip"}
+    assert record["configured"]["gait.params.A_H"] == 25.0 and record["bounds"]["gait.params.A_H"] == [15.0, 45.0]
 
 
 @pytest.mark.parametrize(

@@ -4,6 +4,7 @@ and turn a composed ``DictConfig`` into the typed ``AllibotConfig`` the componen
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from functools import reduce
 from pathlib import Path
 from typing import Any
@@ -43,16 +44,32 @@ def config_yaml(cfg: AllibotConfig) -> str:
     return OmegaConf.to_yaml(OmegaConf.structured(cfg))
 
 
+def _child(node: Any, name: str) -> Any:
+    return node[name] if isinstance(node, Mapping) else getattr(node, name)
+
+
 def value_at(cfg: AllibotConfig, key: str) -> Any:
-    """The value at a dotted key (``robot.leg.foot_grip``)."""
-    return reduce(getattr, key.split("."), cfg)
+    """The value at a dotted key (``robot.leg.foot_grip``, or ``gait.params.A_H`` in a mapping)."""
+    return reduce(_child, key.split("."), cfg)
+
+
+def has_key(cfg: AllibotConfig, key: str) -> bool:
+    """Whether the dotted ``key`` is there (``gait.params.A_H`` is not in a gait without A_H)."""
+    try:
+        value_at(cfg, key)
+    except (AttributeError, KeyError, TypeError):
+        return False
+    return True
 
 
 def with_value(node: Any, key: str, value: Any) -> Any:
-    """A copy of the dataclass ``node`` with the dotted ``key`` below it set to ``value``; the
-    sections on the way are copied, the others shared."""
+    """A copy of the dataclass (or mapping) ``node`` with the dotted ``key`` below it set to
+    ``value``; the sections on the way are copied, the others shared."""
     head, _, rest = key.partition(".")
-    return dataclasses.replace(node, **{head: with_value(getattr(node, head), rest, value) if rest else value})
+    new = with_value(_child(node, head), rest, value) if rest else value
+    if isinstance(node, Mapping):
+        return {**node, head: new}
+    return dataclasses.replace(node, **{head: new})
 
 
 def load_saved_config(path: Path) -> AllibotConfig:

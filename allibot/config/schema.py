@@ -230,7 +230,9 @@ class CalibrateConfig:
     data: str | None = None  # a run dir, a result.json, or a CSV of measured points
     # The keys a calibration may fit, with their ranges; a new one merges in:
     # 'calibrate.parameters={terrain.friction:[0.3,1.5]}'. calibrate.fit picks some (None: all).
-    parameters: dict[str, list[float]] = field(default_factory=default_calibration_parameters)  # key: [low, high]
+    # Open to new keys (``open_to_new_keys``), its bounds numbers of either kind: OmegaConf 2.3
+    # refuses an int merged into a new key's list[float] (validate.py checks them instead).
+    parameters: dict[str, list[Any]] = field(default_factory=default_calibration_parameters)  # key: [low, high]
     fit: list[str] | None = None
     evaluations: int = 24  # simulator fits tried (Ax trials), initial Sobol points included
     seed_points: int = 8  # of them, Sobol
@@ -286,10 +288,24 @@ def register_resolvers() -> None:
         OmegaConf.register_new_resolver("allibot.launch_dir", lambda: os.getcwd(), use_cache=True)
 
 
+# The mappings a user is told to extend on the command line (docs/calibration.md): Hydra composes
+# the config in struct mode, where a merged dict override may not add a key.
+OPEN_MAPPINGS = ("calibrate.parameters",)
+
+
+def base_config() -> Any:
+    """``AllibotConfig`` as the node Hydra composes on, each of ``OPEN_MAPPINGS`` open to new keys
+    (a child's own struct flag wins over the one Hydra sets on the root)."""
+    node = OmegaConf.structured(AllibotConfig)
+    for key in OPEN_MAPPINGS:
+        OmegaConf.set_struct(OmegaConf.select(node, key), False)
+    return node
+
+
 def register_configs() -> None:
     register_resolvers()
     cs = ConfigStore.instance()
-    cs.store(name="base_config", node=AllibotConfig)
+    cs.store(name="base_config", node=base_config())
     cs.store(group="robot", name="base_robot", node=RobotConfig)
     cs.store(group="terrain", name="base_terrain", node=TerrainConfig)
     cs.store(group="gait", name="base_gait", node=GaitConfig)

@@ -317,13 +317,13 @@ def _validate_calibrate(cfg: DictConfig) -> None:
     for key, bounds in cal.parameters.items():
         value = OmegaConf.select(cfg, key, default=None)
         _require(
-            isinstance(value, int | float) and not isinstance(value, bool),
-            f"calibrate.parameters.{key}: not a numeric config key; e.g. robot.leg.foot_grip, robot.servo.lag_s, "
-            "terrain.friction, terrain.water.drag_along",
+            _is_number(value),
+            f"calibrate.parameters: '{key}' is not a numeric config key; e.g. robot.leg.foot_grip, "
+            "robot.servo.lag_s, terrain.friction, terrain.water.drag_along, gait.params.A_H",
         )
         _require(
-            len(bounds) == 2 and bounds[0] < bounds[1],
-            f"calibrate.parameters.{key}: expected [low, high] with low < high, got {list(bounds)}",
+            len(bounds) == 2 and all(_is_number(b) for b in bounds) and bounds[0] < bounds[1],
+            f"calibrate.parameters: '{key}' expects [low, high], numbers with low < high; got {list(bounds)}",
         )
     for key in cal.fit or []:
         _require(
@@ -339,3 +339,7 @@ def _validate_calibrate(cfg: DictConfig) -> None:
     )
     _require(cal.workers >= 0, f"calibrate.workers: {cal.workers} must be >= 0 (0: one per core)")
     _require(cal.hold_out >= 0, f"calibrate.hold_out: {cal.hold_out} must be >= 0 (a count, or a fraction < 1)")
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)

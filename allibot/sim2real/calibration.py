@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from allibot.config.compose import load_config, value_at, with_value
+from allibot.config.compose import has_key, load_config, value_at, with_value
 from allibot.config.schema import AllibotConfig
 from allibot.core.errors import ConfigError
 from allibot.core.progress import Progress
@@ -104,14 +104,31 @@ class Simulator:
                 )
 
     def config_for(self, values: Mapping[str, float], point: Measurement) -> AllibotConfig:
-        """The run's config, moved to where the point ran, with ``values`` set."""
+        """The run's config, moved to where the point ran, with ``values`` set: those of its keys
+        the point's config has (a gait without ``A_H`` runs without ``gait.params.A_H``: the
+        point rides along, predicted by the other keys)."""
+        cfg = self.moved(point)
+        for key, value in values.items():
+            if has_key(cfg, key):
+                cfg = with_value(cfg, key, float(value))
+        return cfg
+
+    def moved(self, point: Measurement) -> AllibotConfig:
+        """The run's config, moved to where the point ran."""
         moved = dict(self._groups(point.terrain, point.gait))
         if point.slope_deg is not None:
             moved["slope"] = float(point.slope_deg)
-        cfg = dataclasses.replace(self.cfg, **moved)
-        for key, value in values.items():
-            cfg = with_value(cfg, key, float(value))
-        return cfg
+        return dataclasses.replace(self.cfg, **moved)
+
+    def not_applied(self, keys: list[str], points: list[Measurement]) -> dict[str, list[Measurement]]:
+        """The fitted keys some points' configs lack (a gait parameter of another gait), with those points."""
+        missing: dict[str, list[Measurement]] = {}
+        for point in points:
+            cfg = self.moved(point)
+            for key in keys:
+                if not has_key(cfg, key):
+                    missing.setdefault(key, []).append(point)
+        return missing
 
     def _groups(self, terrain: str | None, gait: str | None) -> dict[str, Any]:
         """The terrain and gait sections a point names, composed once per place (every fit asks again)."""
@@ -276,7 +293,7 @@ def run_calibrate(cfg: AllibotConfig, run_dir: Path, progress: Progress | None =
     fit_points = [p for i, p in enumerate(points) if i not in held]
     out = [points[i] for i in held]
     keys = list(cal.fit) if cal.fit else list(cal.parameters)
-    bounds = {k: (cal.parameters[k][0], cal.parameters[k][1]) for k in keys}
+    bounds = {k: (float(cal.parameters[k][0]), float(cal.parameters[k][1])) for k in keys}
     nominal = {k: float(value_at(cfg, k)) for k in keys}  # an int key fits as a float
     run_dir.mkdir(parents=True, exist_ok=True)
     tags = {"mode": "calibrate", "backend": cfg.backend.name, "robot": cfg.robot.name, "data": cal.data}
@@ -290,6 +307,12 @@ def run_calibrate(cfg: AllibotConfig, run_dir: Path, progress: Progress | None =
         + (f" ({len(out)} held out)" if out else "")
         + f" from {cal.data}: {cal.evaluations} fits, {cfg.backend.name}, {simulator.repeats} run(s) a point"
     )
+    for key, riding in simulator.not_applied(keys, points).items():
+        progress.log(
+            f"calibrate: {key} is not in the config of {len(riding)} point(s) ({riding[0].source}"
+            + (", ..." if len(riding) > 1 else "")
+            + f", gait {riding[0].gait or cfg.gait.name}): they run without it and ride along"
+        )
     measured = [p.speed_cm_s for p in fit_points]
 
     def on_fit(n: int, values: dict[str, float], loss: float, best: float) -> None:
