@@ -133,3 +133,57 @@ def test_a_two_job_sweep_runs_on_a_local_ray_instance(tmp_path, ray_cluster, mon
     assert {json.loads(p.read_text())["slope_deg"] for p in results} == {-5.0, 5.0}
     parents, _ = mlflow_runs(tmp_path)
     assert len(parents) == 2
+
+
+def tracked_slope_study(root: Path, sweep: Path, slopes: list[float]) -> str:
+    """Parent runs in ``<root>/outputs/mlflow.db`` as a sweep tracks them: tagged with the sweep's
+    resolved folder, each with its ``result.json``."""
+    from mlflow.tracking import MlflowClient
+
+    from allibot.record.results import save_result
+    from tests.report_records import slope_study_run
+
+    uri = f"sqlite:///{root / 'outputs' / 'mlflow.db'}"
+    client = MlflowClient(tracking_uri=uri)
+    experiment = client.create_experiment("allibot", artifact_location=str(root / "outputs" / "artifacts"))
+    for n, slope in enumerate(slopes):
+        run = client.create_run(experiment, tags={"mode": "optimize", "sweep": str(sweep.resolve())})
+        record = root / "records" / str(n) / "result.json"
+        record.parent.mkdir(parents=True)
+        save_result(record, slope_study_run(slope, 0))
+        client.log_artifact(run.info.run_id, str(record))
+        client.set_terminated(run.info.run_id)
+    return uri
+
+
+def report_process(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    from tests.allibot_cli import _env
+
+    return subprocess.run(
+        [sys.executable, "-m", "allibot.report", *args, "--no-mlflow"],
+        cwd=cwd,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_report_of_an_experiment_beside_a_folder_of_its_name_and_of_a_relative_sweep(tmp_path):
+    """At the repository's root ``allibot`` is the package folder too; a folder without runs is
+    not a run folder, and ``--sweep outputs/multirun/...`` is the sweep's folder, relative."""
+    (tmp_path / "allibot" / "gait").mkdir(parents=True)  # no __init__.py: this checkout's package is imported
+    (tmp_path / "allibot" / "gait" / "trot.py").write_text("")
+    sweep = tmp_path / "outputs" / "multirun" / "2026-01-01" / "10-00-00"
+    uri = tracked_slope_study(tmp_path, sweep, [-5.0, 5.0])
+    out = report_process("allibot", "--tracking-uri", uri, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "the MLflow experiment 'allibot'" in out.stderr and "holds no run" in out.stderr
+    assert "(2 optimizations)" in out.stdout
+    assert (tmp_path / "outputs" / "reports" / "allibot" / "report.md").exists()
+    relative = "outputs/multirun/2026-01-01/10-00-00"
+    out = report_process("allibot", "--sweep", relative, "--tracking-uri", uri, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "(2 optimizations)" in out.stdout and f"sweep {sweep}" in out.stderr
+    other = report_process("allibot", "--sweep", "outputs/multirun/elsewhere", "--tracking-uri", uri, cwd=tmp_path)
+    assert other.returncode != 0 and "no completed optimization of the sweep" in other.stderr

@@ -82,7 +82,8 @@ def dispatch(cfg: AllibotConfig, run_dir: Path) -> float | None:
     from allibot.optim.run import run_optimize
 
     hydra_cfg = HydraConfig.get()
-    sweep = hydra_cfg.sweep.dir if hydra_cfg.mode == RunMode.MULTIRUN else None
+    # resolved: the report compares its --sweep folder, resolved, with this tag
+    sweep = str(Path(hydra_cfg.sweep.dir).resolve()) if hydra_cfg.mode == RunMode.MULTIRUN else None
     best = run_optimize(cfg, run_dir, sweep=sweep).best
     return best.speed_cm_s if best else None
 

@@ -25,7 +25,15 @@ from omegaconf import OmegaConf
 
 from allibot.core.errors import exit_with
 from allibot.core.progress import Progress, format_done, format_params
-from allibot.record.results import CONFIG_FILE, RESULT_FILE, Header, OptimizationResult, RunStatus, load_result
+from allibot.record.results import (
+    CONFIG_FILE,
+    MULTIRUN_FILE,
+    RESULT_FILE,
+    Header,
+    OptimizationResult,
+    RunStatus,
+    load_result,
+)
 from allibot.tracking.plots import pyplot
 from allibot.tracking.store import default_uri
 
@@ -84,6 +92,13 @@ class Tracked:
 
 def _completed(result) -> bool:
     return isinstance(result, OptimizationResult) and result.status == RunStatus.COMPLETED
+
+
+def is_run_folder(folder: Path) -> bool:
+    """A run or sweep folder: one with a ``result.json`` below it or a sweep's ``multirun.yaml``."""
+    return folder.is_dir() and (
+        (folder / MULTIRUN_FILE).exists() or next(folder.rglob(RESULT_FILE), None) is not None
+    )
 
 
 def load_from_dir(folder: Path) -> list[Tracked]:
@@ -511,23 +526,40 @@ def log_report(out: Path, uri: str, experiment: str, sweep: str | None) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m allibot.report", description=__doc__.splitlines()[0])
-    parser.add_argument("source", help="a sweep (or run) directory, or an MLflow experiment name")
+    parser.add_argument(
+        "source",
+        help="a sweep (or run) directory (one with a result.json below it), else an MLflow experiment name",
+    )
     parser.add_argument("--out", type=Path, help="where to write the figures (default: <dir>/report)")
     parser.add_argument("--tracking-uri", default=None, help="MLflow store (default: ./outputs/mlflow.db)")
-    parser.add_argument("--sweep", default=None, help="with an experiment name: only this sweep's runs")
+    parser.add_argument(
+        "--sweep", default=None, help="with an experiment name: only this sweep's runs (its folder)"
+    )
     parser.add_argument("--no-mlflow", action="store_true", help="do not log the report to MLflow")
     args = parser.parse_args(argv)
     progress = Progress()
     uri = args.tracking_uri or default_uri()
     source = Path(args.source)
-    if source.is_dir():
+    if is_run_folder(source):
+        progress.log(f"the runs under the folder {source.resolve()}")
         results, sweep = load_from_dir(source), str(source.resolve())
         out = args.out or source / "report"
+        if not results:
+            exit_with(TOOL, f"no completed optimization found under the folder '{args.source}'")
     else:
-        results, sweep = load_from_mlflow(args.source, uri, args.sweep, progress), args.sweep
+        # A folder of the same name without runs (the package folder allibot/ at the repository's
+        # root) is not what was meant: the name is an experiment's.
+        sweep = str(Path(args.sweep).resolve()) if args.sweep else None  # the tag holds the resolved path
+        progress.log(
+            f"the MLflow experiment '{args.source}' in {uri}"
+            + (f", sweep {sweep}" if sweep else "")
+            + (f" (the folder '{args.source}' holds no run)" if source.is_dir() else "")
+        )
+        results = load_from_mlflow(args.source, uri, sweep, progress)
         out = args.out or Path("outputs") / "reports" / args.source
-    if not results:
-        exit_with(TOOL, f"no completed optimization found in '{args.source}'")
+        if not results:
+            where = f" of the sweep {sweep}" if sweep else ""
+            exit_with(TOOL, f"no completed optimization{where} in the MLflow experiment '{args.source}' ({uri})")
     page = write_report(results, out, args.source, progress)
     print(f"wrote {page} ({len(results)} optimizations)")
     if not args.no_mlflow:
