@@ -187,3 +187,30 @@ def test_report_of_an_experiment_beside_a_folder_of_its_name_and_of_a_relative_s
     assert "(2 optimizations)" in out.stdout and f"sweep {sweep}" in out.stderr
     other = report_process("allibot", "--sweep", "outputs/multirun/elsewhere", "--tracking-uri", uri, cwd=tmp_path)
     assert other.returncode != 0 and "no completed optimization of the sweep" in other.stderr
+
+
+@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+def test_a_sweep_against_an_unreachable_tracking_server_stops_in_one_line_before_its_first_job(tmp_path, launcher):
+    import time
+
+    from tests.allibot_cli import allibot
+
+    uri = f"http://127.0.0.1:{free_port()}"  # taken and given back: nothing listens there
+    started = time.monotonic()
+    out = allibot(
+        "-m",
+        "optimizer.max_evaluations=3,4",
+        f"tracking.uri={uri}",
+        f"hydra/launcher={launcher}",
+        cwd=tmp_path,
+        timeout=60,
+    )
+    took = time.monotonic() - started
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert lines == [
+        f"allibot: error: tracking.uri: no MLflow server answers at '{uri}' ([Errno 111] Connection refused); "
+        "no job of the sweep was started"
+    ]
+    assert took < 10, took
+    assert not list(tmp_path.glob("outputs/multirun/*/*/result.json"))  # no job ran

@@ -1,7 +1,8 @@
 """Group a multirun sweep in MLflow and summarise it.
 
-Before the first job: create the tracking store and experiment, so that parallel jobs
-do not race to create one sqlite file. Each job tags its parent run ``sweep=<sweep dir>``
+Before the first job: check that a tracking server answers (one line and exit 2 when
+none does, as a single run), then create the tracking store and experiment, so that
+parallel jobs do not race to create one sqlite file. Each job tags its parent run ``sweep=<sweep dir>``
 (filter in the UI with ``tags.sweep = '...'``). After each job: how many are done, of how
 many, and the estimated rest. After the last job: one line per job.
 """
@@ -60,10 +61,24 @@ class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         if config.get("mode") != "optimize":
             return
-        from allibot.tracking.store import ensure_experiment, open_client, resolve_uri
+        from allibot.core.errors import TrackingError, describe, exit_with
+        from allibot.tracking.store import (
+            check_server,
+            ensure_experiment,
+            open_client,
+            quiet_fast_client,
+            resolve_uri,
+        )
 
         uri = resolve_uri(config.tracking.uri)
-        ensure_experiment(open_client(uri), config.tracking.experiment, uri)
+        try:
+            check_server(uri)  # as a single run does: one line, not MLflow's minutes of retries
+            quiet_fast_client()
+            ensure_experiment(open_client(uri), config.tracking.experiment, uri)
+        except TrackingError as exc:
+            exit_with("allibot", f"{exc}; no job of the sweep was started")
+        except Exception as exc:  # MLflow raises many kinds; the user needs the first line
+            exit_with("allibot", f"tracking.uri: cannot open the store '{uri}': {describe(exc)}")
 
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
         """One progress line per finished job (in the job's own process, which a launcher may run anywhere)."""
