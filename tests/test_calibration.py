@@ -98,6 +98,18 @@ def test_keys_at_bounds_are_those_within_two_percent_of_their_range():
     assert keys_at_bounds({"c": -1.0}, bounds) == {"c": "lower"}
 
 
+def test_a_key_the_fit_kept_at_its_nominal_value_on_a_bound_is_not_at_the_bound():
+    """robot.servo.lag_s 0 of [0, 0.2]: the model's own value was the best fit, not one beyond the range."""
+    bounds = {"robot.servo.lag_s": (0.0, 0.2), "robot.leg.foot_grip": (0.3, 1.5)}
+    nominal = {"robot.servo.lag_s": 0.0, "robot.leg.foot_grip": 1.0}
+    assert keys_at_bounds({"robot.servo.lag_s": 0.0, "robot.leg.foot_grip": 0.3}, bounds, nominal) == {
+        "robot.leg.foot_grip": "lower"
+    }
+    assert keys_at_bounds({"robot.servo.lag_s": 0.001, "robot.leg.foot_grip": 1.0}, bounds, nominal) == {
+        "robot.servo.lag_s": "lower"
+    }
+
+
 def test_scores_against_hand_computed_values():
     measured, predicted = [2.0, 4.0, 8.0], [2.2, 3.0, 8.0]
     s = score(measured, predicted)
@@ -155,6 +167,15 @@ def test_a_dict_override_adds_keys_to_calibrate_parameters_with_int_or_float_bou
     assert parameters["robot.leg.foot_grip"] == [0.3, 1.5]  # the defaults stay
     cfg = typed(compose_config(["calibrate.parameters={gait.params.A_H:[15,45]}"]))
     assert cfg.calibrate.parameters["gait.params.A_H"] == [15, 45]
+
+
+def test_cfg_job_prints_the_values_a_calibration_gives_the_run(tmp_path):
+    calibrated = tmp_path / "calibrated.yaml"
+    calibrated.write_text("robot.leg.foot_grip: 0.62\nrobot.servo.lag_s: 0.05\n")
+    out = succeed("--cfg", "job", f"calibration={calibrated}", "robot.leg.foot_grip=0.9", cwd=tmp_path)
+    shown = yaml.safe_load(out.stdout)
+    assert shown["robot"]["leg"]["foot_grip"] == 0.62  # the file wins, as in a run
+    assert shown["robot"]["servo"]["lag_s"] == 0.05 and shown["calibration"] == str(calibrated)
 
 
 def test_the_generic_override_error_keeps_its_cause():

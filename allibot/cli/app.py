@@ -15,7 +15,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from allibot.config.compose import CONF_DIR, apply_calibration, typed
+from allibot.config.compose import CONF_DIR, apply_calibration, read_calibration, typed
 from allibot.config.help import app_help, wants_help
 from allibot.config.preflight import preflight
 from allibot.config.schema import AllibotConfig, Mode, register_configs
@@ -94,19 +94,31 @@ def main() -> None:
         print(page)
         exit_now(0)
     try:
-        for cfg in preflight(sys.argv[1:]):
+        checked = preflight(sys.argv[1:])
+        for cfg in checked:
             if cfg.mode == Mode.optimize and cfg.resume is None:
                 prior_of(
                     cfg.optimizer, cfg.gait, cfg.tracking.uri
                 )  # a prior that cannot be used is refused before any run starts
     except ConfigError as exc:
         fail(str(exc))
-    sys.argv += resume_in_place(sys.argv[1:])
+    sys.argv += resume_in_place(sys.argv[1:]) + calibration_shown(sys.argv[1:], checked)
     try:
         run()
     except SystemExit as exc:
         exit_now(exc.code)
     exit_now(0)
+
+
+def calibration_shown(args: list[str], checked: list[AllibotConfig]) -> list[str]:
+    """``--cfg job calibration=<file>``: the file's values as overrides, so that the config Hydra
+    prints is the one a run gets (a run applies the file after Hydra composes; its values win)."""
+    if not any(a in ("--cfg", "-c") for a in args) or len({c.calibration for c in checked}) != 1:
+        return []
+    path = checked[0].calibration
+    if path is None:
+        return []
+    return [f"{key}={float(value)!r}" for key, value in read_calibration(Path(path)).items()]
 
 
 def resume_in_place(args: list[str]) -> list[str]:

@@ -112,6 +112,15 @@ def apply_calibration(cfg: DictConfig) -> None:
     if cfg.calibration is None:
         return
     path = Path(cfg.calibration)
+    for key, value in read_calibration(path).items():
+        current = OmegaConf.select(cfg, str(key), default=None)
+        if not isinstance(current, int | float) or isinstance(current, bool):
+            raise ConfigError(f"calibration: '{key}' in {path} is not a numeric config key")
+        OmegaConf.update(cfg, str(key), float(value), merge=False)
+
+
+def read_calibration(path: Path) -> dict:
+    """A calibrated.yaml's keys and values (``ConfigError``, one line, when it is not one)."""
     if not path.is_file():
         raise ConfigError(f"calibration: no file '{path}'; give a calibrated.yaml written by mode=calibrate")
     try:
@@ -120,8 +129,4 @@ def apply_calibration(cfg: DictConfig) -> None:
         raise ConfigError(f"calibration: '{path}' is not YAML ({type(exc).__name__})") from None
     if not isinstance(values, dict):
         raise ConfigError(f"calibration: '{path}' must map config keys to values, e.g. robot.leg.foot_grip: 0.6")
-    for key, value in values.items():
-        current = OmegaConf.select(cfg, str(key), default=None)
-        if not isinstance(current, int | float) or isinstance(current, bool):
-            raise ConfigError(f"calibration: '{key}' in {path} is not a numeric config key")
-        OmegaConf.update(cfg, str(key), float(value), merge=False)
+    return values

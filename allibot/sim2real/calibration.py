@@ -256,10 +256,18 @@ def fit(
     return best
 
 
-def keys_at_bounds(values: Mapping[str, float], bounds: Mapping[str, tuple[float, float]]) -> dict[str, str]:
-    """The fitted keys within ``AT_BOUND_FRACTION`` of their range's ``lower`` or ``upper`` bound."""
+def keys_at_bounds(
+    values: Mapping[str, float],
+    bounds: Mapping[str, tuple[float, float]],
+    nominal: Mapping[str, float] | None = None,
+) -> dict[str, str]:
+    """The fitted keys within ``AT_BOUND_FRACTION`` of their range's ``lower`` or ``upper`` bound;
+    a key the fit kept at its ``nominal`` value is not one (``robot.servo.lag_s`` 0 of [0, 0.2]:
+    the model's own value, on the bound, was the best, not a value beyond the range)."""
     at = {}
     for key, value in values.items():
+        if nominal is not None and key in nominal and value == nominal[key]:
+            continue
         low, high = bounds[key]
         margin = AT_BOUND_FRACTION * (high - low)
         if value <= low + margin:
@@ -343,7 +351,7 @@ def run_calibrate(cfg: AllibotConfig, run_dir: Path, progress: Progress | None =
         held_after = simulator.predict(best_values, out) if out else []
     finally:
         simulator.close()  # the worker processes
-    at_bounds = keys_at_bounds(best_values, bounds)
+    at_bounds = keys_at_bounds(best_values, bounds, nominal)
     record = {
         "parameters": best_values,
         "configured": nominal,
