@@ -4,6 +4,7 @@ and turn a composed ``DictConfig`` into the typed ``AllibotConfig`` the componen
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from functools import reduce
 from pathlib import Path
 from typing import Any
@@ -43,16 +44,32 @@ def config_yaml(cfg: AllibotConfig) -> str:
     return OmegaConf.to_yaml(OmegaConf.structured(cfg))
 
 
+def _child(node: Any, name: str) -> Any:
+    return node[name] if isinstance(node, Mapping) else getattr(node, name)
+
+
 def value_at(cfg: AllibotConfig, key: str) -> Any:
-    """The value at a dotted key (``robot.leg.foot_grip``)."""
-    return reduce(getattr, key.split("."), cfg)
+    """The value at a dotted key (``robot.leg.foot_grip``, or ``gait.params.A_H`` in a mapping)."""
+    return reduce(_child, key.split("."), cfg)
+
+
+def has_key(cfg: AllibotConfig, key: str) -> bool:
+    """Whether the dotted ``key`` is there (``gait.params.A_H`` is not in a gait without A_H)."""
+    try:
+        value_at(cfg, key)
+    except (AttributeError, KeyError, TypeError):
+        return False
+    return True
 
 
 def with_value(node: Any, key: str, value: Any) -> Any:
-    """A copy of the dataclass ``node`` with the dotted ``key`` below it set to ``value``; the
-    sections on the way are copied, the others shared."""
+    """A copy of the dataclass (or mapping) ``node`` with the dotted ``key`` below it set to
+    ``value``; the sections on the way are copied, the others shared."""
     head, _, rest = key.partition(".")
-    return dataclasses.replace(node, **{head: with_value(getattr(node, head), rest, value) if rest else value})
+    new = with_value(_child(node, head), rest, value) if rest else value
+    if isinstance(node, Mapping):
+        return {**node, head: new}
+    return dataclasses.replace(node, **{head: new})
 
 
 def load_saved_config(path: Path) -> AllibotConfig:
@@ -95,6 +112,15 @@ def apply_calibration(cfg: DictConfig) -> None:
     if cfg.calibration is None:
         return
     path = Path(cfg.calibration)
+    for key, value in read_calibration(path).items():
+        current = OmegaConf.select(cfg, str(key), default=None)
+        if not isinstance(current, int | float) or isinstance(current, bool):
+            raise ConfigError(f"calibration: '{key}' in {path} is not a numeric config key")
+        OmegaConf.update(cfg, str(key), float(value), merge=False)
+
+
+def read_calibration(path: Path) -> dict:
+    """A calibrated.yaml's keys and values (``ConfigError``, one line, when it is not one)."""
     if not path.is_file():
         raise ConfigError(f"calibration: no file '{path}'; give a calibrated.yaml written by mode=calibrate")
     try:
@@ -103,8 +129,4 @@ def apply_calibration(cfg: DictConfig) -> None:
         raise ConfigError(f"calibration: '{path}' is not YAML ({type(exc).__name__})") from None
     if not isinstance(values, dict):
         raise ConfigError(f"calibration: '{path}' must map config keys to values, e.g. robot.leg.foot_grip: 0.6")
-    for key, value in values.items():
-        current = OmegaConf.select(cfg, str(key), default=None)
-        if not isinstance(current, int | float) or isinstance(current, bool):
-            raise ConfigError(f"calibration: '{key}' in {path} is not a numeric config key")
-        OmegaConf.update(cfg, str(key), float(value), merge=False)
+    return values
