@@ -16,6 +16,7 @@ from __future__ import annotations
 import pytest
 from ax.generators.torch.botorch_modular.acquisition import Acquisition as AxAcquisition
 from gpytorch.likelihoods import FixedNoiseGaussianLikelihood, GaussianLikelihood
+from torch.quasirandom import SobolEngine
 
 from allibot.config.schema import Acquisition, Incumbent, NoiseModel, Strategy
 from allibot.optim.ax_loop import AxLoop
@@ -171,24 +172,39 @@ GENERATORS = {
 }
 
 
+def sobol_sequence(n: int, dims: int, seed: int) -> list[list[float]]:
+    """The first ``n`` points of the scrambled Sobol sequence of ``seed`` in the unit cube (Ax's Sobol)."""
+    return SobolEngine(dims, scramble=True, seed=seed).draw(n).double().tolist()
+
+
 @pytest.mark.parametrize("strategy", list(Strategy))
 def test_each_strategy_generates_its_points_inside_the_box_in_order(compose, strategy):
+    """``bo`` and ``sobol`` draw the run's Sobol sequence (of ``seed``); ``random`` uniform points, not those."""
     assert set(GENERATORS) == set(Strategy)
     loop = loop_for(
-        compose, f"optimizer.strategy={strategy}", "optimizer.seed_points=2", "optimizer.max_evaluations=3"
+        compose,
+        f"optimizer.strategy={strategy}",
+        "optimizer.seed_points=2",
+        "optimizer.max_evaluations=3",
+        "seed=3",
     )
     assert (GP_NODE in loop.strategy.nodes_by_name) == (strategy == Strategy.bo)
     loop.attach_baseline(PointSummary(params=BASELINE, mean_speed_cm_s=speed(BASELINE)))
-    generators, points = [], []
+    generators, unit = [], []
     for _ in range(3):
         index, params, generator = loop.next_trial()
         assert inside(loop, params), params
         loop.tell(index, PointSummary(params=params, mean_speed_cm_s=speed(params)), generator)
         assert completed(loop, index)
         generators.append(generator)
-        points.append(tuple(params.values()))
+        unit.append([(params[n] - lo) / (hi - lo) for n, (lo, hi) in loop.space.items()])
     assert generators == GENERATORS[strategy]
-    assert len(set(points)) == 3 and BASELINE not in [dict(zip(loop.space, p, strict=True)) for p in points]
+    sobol = [i for i, g in enumerate(generators) if g == "Sobol"]
+    expected = sobol_sequence(3, len(loop.space), seed=3)
+    assert [unit[i] for i in sobol] == [pytest.approx(expected[i], abs=1e-4) for i in sobol]
+    if strategy == Strategy.random:
+        assert all(u != pytest.approx(e, abs=1e-3) for u, e in zip(unit, expected, strict=True))
+        assert len({tuple(u) for u in unit}) == 3
 
 
 def test_the_five_parameter_preset_draws_its_points_in_its_own_box(compose):
