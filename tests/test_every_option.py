@@ -164,6 +164,21 @@ def test_each_noise_model_reaches_the_gp(compose, noise):
         assert type(likelihood) is GaussianLikelihood and likelihood.noise.numel() == 1
 
 
+def test_a_failed_gp_point_with_measured_noise_is_told_the_largest_standard_error_so_far(compose):
+    """A GP point whose runs all failed has no standard error: with ``optimizer.noise=measured`` it is
+    told the largest one measured (0.4 here), and the next GP trial fits on every point."""
+    loop = loop_for(compose, "optimizer.noise=measured", "optimizer.seed_points=1")
+    replicated_points(loop, sems=(0.1, 0.2, 0.4, 0.1))
+    index, params, generator = loop.next_trial()
+    loop.tell(index, PointSummary(params=params, reason="flipped: every run"), generator)
+    assert completed(loop, index)
+    index, params, generator = loop.next_trial()
+    assert generator == "GP" and inside(loop, params)
+    noise = fitted_model(loop.strategy, GP_NODE).likelihood.noise
+    assert float(noise.max()) == pytest.approx(float(noise.min()) * 16.0, rel=1e-3)  # 0.4² : 0.1²
+    assert int((noise == noise.max()).sum()) == 2  # the baseline's 0.4 run and the failed point
+
+
 # The generators of 3 trials after the baseline with K_S = 2: Sobol then the GP, or no GP at all.
 GENERATORS = {
     Strategy.bo: ["Sobol", "Sobol", "GP"],

@@ -152,6 +152,7 @@ class AxLoop:
         self.names = list(space)
         self.prior = prior
         self.costs: list[list[float]] = []  # [*tuned params, seconds] of each measured point, for EI per second
+        self.sems: dict[str, list[float]] = {}  # metric -> the standard errors told so far (noise=measured)
 
     @classmethod
     def of(cls, cfg: AllibotConfig, prior: PriorPoints | None = None) -> AxLoop:
@@ -159,14 +160,23 @@ class AxLoop:
         name = f"allibot-{cfg.gait.name}-{cfg.terrain.name}"
         return cls(cfg.optimizer, cfg.gait.search_space, cfg.seed, cfg.slope, name, prior)
 
-    def observation(self, mean: float, sem: float | None) -> tuple[float, float] | float:
+    def observation(
+        self, mean: float, sem: float | None, metric: str = SPEED_METRIC
+    ) -> tuple[float, float] | float:
         """What Ax is told of a point: its mean speed, with the standard error for
         ``optimizer.noise=measured``, noise-free with K_D (``optimizer.deterministic``), or
         alone (``fitted``, MATLAB's way: the GP fits one noise level to all points)."""
         if self.opt.deterministic:
             return (mean, 0.0)
-        if self.opt.noise == NoiseModel.measured and sem is not None:
-            return (mean, sem)
+        if self.opt.noise == NoiseModel.measured:
+            # A point without a standard error of its own (a failed GP point, a single run) is told
+            # the largest one measured so far: the GP's fixed-noise likelihood needs one per point.
+            measured = self.sems.setdefault(metric, [])
+            if sem is not None:
+                measured.append(sem)
+                return (mean, sem)
+            if measured:
+                return (mean, max(measured))
         return mean
 
     def tuned(self, params: dict[str, float]) -> dict[str, float]:
@@ -219,7 +229,7 @@ class AxLoop:
             return
         raw_data = {SPEED_METRIC: value}
         if self.multi_objective and point.mean_speed_cm_s is not None and point.mean_cost_of_transport is not None:
-            raw_data[COST_METRIC] = self.observation(point.mean_cost_of_transport, cost_sem(point))
+            raw_data[COST_METRIC] = self.observation(point.mean_cost_of_transport, cost_sem(point), COST_METRIC)
         self.client.complete_trial(trial_index=index, raw_data=raw_data)
 
     def abandon(self, index: int, reason: str) -> None:
