@@ -39,10 +39,53 @@ def test_ke_study_records_the_resolved_seed_points(tmp_path):
     assert record["optimizer"]["seed_points"] == 3
 
 
-@pytest.mark.parametrize("preset", ["slope_study", "ke_study", "terrain_study", "swim_study"])
+# README.md's table of presets, one row per job of the sweep: (terrain, slope, gait, K_E, K_S) x seeds.
+KE_DEFAULT = 15  # conf/optimizer: the budget every preset but ke_study keeps
+PRESET_JOBS = {
+    "slope_study": ({("rough", float(s), "trot", KE_DEFAULT, 3) for s in range(-5, 6)}, {0, 1}),
+    "ke_study": (
+        {("rough", 0.0, "trot", k, s) for k, s in zip((10, 20, 30, 40, 50), (3, 3, 3, 4, 5), strict=True)},
+        {0, 1},
+    ),
+    "terrain_study": (
+        {("slip", 0.0, "trot", KE_DEFAULT, 3), ("rough", 0.0, "trot", KE_DEFAULT, 3)}
+        | {("rough", 5.0, "trot", KE_DEFAULT, 3), ("rough", -5.0, "trot", KE_DEFAULT, 3)},
+        {0, 1},
+    ),
+    "swim_study": ({("water", 0.0, "anguilliform", KE_DEFAULT, 3)}, {0, 1, 2}),
+}
+
+
+def sweep_jobs(preset: str) -> list:
+    """The typed config of each job the preset's sweep launches: the sweeper's params split as
+    Hydra's basic sweeper splits them, each job composed as the launcher composes it."""
+    from hydra import compose, initialize_config_dir
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from allibot.config.compose import CONF_DIR, typed
+    from allibot.config.schema import register_configs
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name="allibot"):
+        hydra_cfg = compose(config_name="config", overrides=[f"experiment={preset}"], return_hydra_config=True)
+        params = [f"{key}={value}" for key, value in hydra_cfg.hydra.sweeper.params.items()]
+        (batch,) = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params), None)
+        return [typed(compose(config_name="config", overrides=[f"experiment={preset}", *job])) for job in batch]
+
+
+@pytest.mark.parametrize("preset", sorted(PRESET_JOBS))
 def test_every_preset_composes_and_passes_the_checks(tmp_path, preset):
-    out = succeed(f"experiment={preset}", "--cfg", "hydra", cwd=tmp_path)
-    assert "sweeper" in out.stdout and "params:" in out.stdout
+    succeed(f"experiment={preset}", "--cfg", "hydra", cwd=tmp_path)
+    jobs = [
+        (
+            (c.terrain.name, float(c.slope), c.gait.name, c.optimizer.max_evaluations, c.optimizer.seed_points),
+            c.seed,
+        )
+        for c in sweep_jobs(preset)
+    ]
+    cases, seeds = PRESET_JOBS[preset]
+    assert sorted(jobs) == sorted((case, seed) for case in cases for seed in seeds)
 
 
 def test_parallel_slope_study_keeps_every_run_and_the_report_shows_speed_falling(tmp_path):
