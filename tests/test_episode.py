@@ -33,6 +33,12 @@ def test_walks_to_the_goal_at_a_physical_speed(compose, engine):
     result = walk(compose, backend=engine)
     assert result.status == "reached", result.reason
     assert 1.0 <= result.speed_cm_s <= 25.0
+    # Thesis 6.3, from the trajectory alone: the start's distance to the goal over the time it was reached.
+    task = task_from(compose().task)
+    start, (t_end, *end) = result.trajectory[0, 1:], result.trajectory[-1]
+    assert np.linalg.norm(np.array(end) - task.goal_xy) <= task.acceptance_radius_m  # it did reach the goal
+    assert result.travel_time_s == pytest.approx(t_end, abs=1e-6)
+    assert result.speed_cm_s == pytest.approx(100.0 * np.linalg.norm(task.goal_xy - start) / t_end, rel=1e-6)
     x = result.trajectory[:, 1]
     assert x[-1] > 0.9 and np.all(np.diff(x[::50]) > -0.005)  # steady progress, no walking backwards
 
@@ -71,6 +77,16 @@ def test_timeout_yields_progress_speed(compose, engine):
     assert result.status == "timeout" and not result.reached_goal
     assert 0.0 < result.speed_cm_s < 25.0
     assert result.travel_time_s == pytest.approx(4.0, abs=0.03)
+    # Progress along the course (start -> goal), from the trajectory alone, over the timeout.
+    start, end = result.trajectory[0, 1:], result.trajectory[-1, 1:]
+    course = (task.goal_xy - start) / np.linalg.norm(task.goal_xy - start)
+    progress = float(np.dot(end - start, course))
+    assert result.displacement_m == pytest.approx(progress, abs=1e-9)
+    t_end = result.trajectory[-1, 0]
+    assert t_end == pytest.approx(task.timeout_s, abs=0.03) and result.travel_time_s == pytest.approx(
+        t_end, abs=1e-6
+    )
+    assert result.speed_cm_s == pytest.approx(100.0 * progress / t_end, rel=1e-6)
 
 
 def test_flip_ends_the_run_with_zero_speed(compose, engine):
