@@ -107,6 +107,8 @@ def test_the_floor_map_tool_finds_aruco_markers_laid_on_the_floor(tmp_path):
         ]
     )
     loaded = FloorMap.load(tmp_path / "floor_map.json")
-    assert (
-        np.linalg.norm(loaded.to_floor(np.array([320.0, 240.0])) - calib.to_floor(np.array([320.0, 240.0]))) < 0.01
-    )
+    # Pixels away from every marker (the centre one, id 7, sits at (320, 240)), against the floor the
+    # camera above sees there by hand: x = (u - 80) / 400, y = (400 - v) / 400.
+    for u, v in ((100, 100), (600, 450), (250, 380), (520, 120), (320, 60), (40, 300)):
+        expected = np.array([(u - 80) / 400, (400 - v) / 400])
+        assert np.linalg.norm(loaded.to_floor(np.array([u, v], float)) - expected) < 0.01, (u, v)
