@@ -105,6 +105,8 @@ def test_swims_to_the_goal_and_speed_rises_with_body_amplitude(compose):
     cfg_speed = []
     for amplitude in (15, 22, 30):
         result = swim(compose, f"gait.params.A_B={amplitude}", "gait.params.T=3.5", seconds=120.0)
+        assert result.reached_goal, (amplitude, result.status, result.reason)  # every amplitude, within 120 s
+        start, goal = result.trajectory[0, 1:], np.array([compose(*WATER).task.goal_distance_m, 0.0])
+        assert result.speed_cm_s == pytest.approx(100.0 * np.linalg.norm(goal - start) / result.travel_time_s)
         cfg_speed.append(result.speed_cm_s)
     assert cfg_speed[0] < cfg_speed[1] < cfg_speed[2], cfg_speed
-    assert result.status == "timeout" or result.reached_goal
