@@ -116,10 +116,14 @@ def test_a_users_own_config_folder_adds_options(tmp_path):
     terrain = tmp_path / "allibot_conf" / "terrain"
     terrain.mkdir(parents=True)
     (terrain / "grass.yaml").write_text("defaults:\n  - base_terrain\n  - _self_\nname: grass\nfriction: 0.6\n")
-    record = run_record(
-        tmp_path / "run", "mode=evaluate", "terrain=grass", "optimizer.repeats=1", "task.timeout_s=5", cwd=tmp_path
-    )
+    short = ("mode=evaluate", "optimizer.repeats=1", "task.timeout_s=5")
+    record = run_record(tmp_path / "run", "terrain=grass", *short, cwd=tmp_path)
     assert record["terrain"] == "grass"
+    # Its friction reached the engine: the walk is the built-in floor's at friction 0.6, not at its own 1.0.
+    same = run_record(tmp_path / "rough_0.6", "terrain=rough", "terrain.friction=0.6", *short, cwd=tmp_path)
+    rough = run_record(tmp_path / "rough", "terrain=rough", *short, cwd=tmp_path)
+    assert record["speeds_cm_s"] == same["speeds_cm_s"] != rough["speeds_cm_s"]
+    assert record["displacements_m"] == same["displacements_m"] != rough["displacements_m"]
 
 
 def test_water_with_a_slope_warns_in_one_line_and_runs_level(tmp_path):
