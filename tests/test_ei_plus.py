@@ -28,6 +28,42 @@ def gp(noise: float) -> SingleTaskGP:
     return model
 
 
+def matern52(a: torch.Tensor, b: torch.Tensor, lengthscale: float) -> torch.Tensor:
+    r = math.sqrt(5) * torch.cdist(a, b) / lengthscale
+    return (1 + r + r**2 / 3) * torch.exp(-r)
+
+
+def test_posterior_and_noise_std_equal_a_gp_posterior_computed_by_hand():
+    # gp(): Matérn 5/2, length 0.3, signal variance 1, fixed noise σ = 0.5, on Standardize's scale.
+    model = gp(noise=0.5)
+    x_train = model.train_inputs[0]
+    y = torch.sin(6 * x_train)
+    std = y.std()  # Standardize's (unbiased); its noise there is (0.5 / std)²
+    x = torch.tensor([[0.8], [0.55], [0.2]], dtype=torch.float64)
+    k = matern52(x_train, x_train, 0.3) + (0.5 / std) ** 2 * torch.eye(len(x_train), dtype=torch.float64)
+    k_star = matern52(x_train, x, 0.3)
+    latent_variance = 1.0 - (k_star * torch.linalg.solve(k, k_star)).sum(0)
+    sigma_q, sigma_noise = posterior_and_noise_std(model, x)
+    assert torch.allclose(sigma_q, std * latent_variance.sqrt(), rtol=1e-6)
+    assert torch.allclose(sigma_noise, torch.full((3,), 0.5, dtype=torch.float64), rtol=1e-6)  # the known noise
+
+
+def test_the_noise_std_of_a_fitted_gp_is_the_noise_in_the_data():
+    from botorch.fit import fit_gpytorch_mll
+    from gpytorch.mlls import ExactMarginalLogLikelihood
+
+    sigma = 0.2
+    generator = torch.Generator().manual_seed(0)
+    x = torch.rand(60, 1, generator=generator, dtype=torch.float64)
+    y = torch.sin(6 * x) + sigma * torch.randn(60, 1, generator=generator, dtype=torch.float64)
+    model = SingleTaskGP(x, y)  # noise inferred
+    fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
+    model.eval()
+    sigma_q, sigma_noise = posterior_and_noise_std(model, torch.tensor([[0.3], [0.7]], dtype=torch.float64))
+    assert torch.allclose(sigma_noise, torch.full((2,), sigma, dtype=torch.float64), rtol=0.25)
+    assert torch.all(sigma_q < 0.5 * sigma)  # 60 points: the latent function is known far better than one sample
+
+
 def test_fires_at_a_heavily_sampled_point_with_noise():
     model = gp(noise=0.5)
     at_replicates = torch.tensor([[0.8]], dtype=torch.float64)
