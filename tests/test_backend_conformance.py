@@ -247,18 +247,34 @@ def test_feet_with_less_grip_trot_slower(engine):
 
 
 @pytest.mark.parametrize("engine", SIM_BACKENDS)
-def test_a_point_on_two_workers_gives_the_runs_of_one_worker_in_order(engine):
+def test_a_point_on_two_workers_gives_the_runs_of_one_worker_in_order(engine, monkeypatch):
     """``optimizer.workers``: the repeats on engines of their own, retries included, the same
     speeds and paths bit for bit and in the same order as one engine running them in turn."""
+    import threading
+
     from allibot.config import load_config
     from allibot.env.experiment import Experiment
 
-    runs = {}
+    runs, ran_on = {}, {}
     for workers in (1, 2):
         cfg = load_config([f"backend={engine}", f"optimizer.workers={workers}", "task.goal_distance_m=0.3"])
         experiment = Experiment.of(cfg)
+        ran_on[workers] = set()  # (engine, thread) of each run, from the reset that starts it
+        if workers == 1:
+            reset = type(experiment.backend).reset
+
+            def recording_reset(self, seed, reset=reset):
+                ran_on[max(ran_on)].add((id(self), threading.get_ident()))
+                return reset(self, seed)
+
+            monkeypatch.setattr(type(experiment.backend), "reset", recording_reset)
         params = experiment.params_with({"A_B": 30.0, "T": 3.0})
         point = experiment.evaluate_point(params, 3, point=1)
         experiment.close()
         runs[workers] = [(e.status, e.speed_cm_s, e.travel_time_s, e.trajectory.tobytes()) for e in point.episodes]
     assert runs[2] == runs[1]
+    ((_, serial_thread),) = ran_on[1]  # one engine, in the caller's thread
+    assert serial_thread == threading.main_thread().ident
+    engines, threads = {e for e, _ in ran_on[2]}, {t for _, t in ran_on[2]}
+    assert len(engines) == 2 and len(threads) == 2, ran_on[2]  # two engines ran, on two threads
+    assert threading.main_thread().ident not in threads

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 
 import pytest
 import yaml
@@ -170,14 +171,25 @@ def test_the_thesis_tables_load_as_five_measured_points_where_they_ran():
     Simulator(load_config([])).check(points)
 
 
-def test_predictions_are_the_same_on_one_worker_and_on_two():
+def test_predictions_are_the_same_on_one_worker_and_on_two(tmp_path, monkeypatch):
+    from allibot.sim2real import calibration
+    from tests.calibration_share import SHARES, recording_share
+
     points = [Measurement(p, 1.0) for p in POINTS] + [
         Measurement({"A_B": 29.0, "T": 5.9}, 1.0, terrain="water", gait="anguilliform")
     ]
     cfg = load_config(["optimizer.repeats=1"])
+    monkeypatch.setattr(calibration, "simulate_share", recording_share)  # each share writes its process
+    ran_in = {1: tmp_path / "serial", 2: tmp_path / "parallel"}
+    monkeypatch.setenv(SHARES, str(ran_in[1]))
     serial = Simulator(cfg, workers=1).predict({"robot.leg.foot_grip": 0.7}, points)
+    monkeypatch.setenv(SHARES, str(ran_in[2]))  # before the pool's processes are spawned: they inherit it
     parallel = Simulator(cfg, workers=2)
     try:
         assert parallel.predict({"robot.leg.foot_grip": 0.7}, points) == serial
     finally:
         parallel.close()
+    pids = {k: ran_in[k].read_text().split() for k in ran_in}
+    assert pids[1] == [str(os.getpid())] * 2  # one worker: a share per place (rough, water), here
+    assert len(pids[2]) == 3  # two workers: the rough floor's points in two shares, the water's one
+    assert len(set(pids[2])) == 2 and str(os.getpid()) not in pids[2]  # run by two processes of the pool

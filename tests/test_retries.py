@@ -6,6 +6,8 @@ blows up mid-run, which the episode reports as ``failed``.
 
 from __future__ import annotations
 
+import threading
+
 import pytest
 
 from allibot.env.experiment import Experiment, episode_seed
@@ -90,6 +92,7 @@ def test_retries_on_two_workers_are_those_of_one_worker_in_order(compose, monkey
 
     def remember_seed(self, seed):
         self.seed = seed
+        ran_on[workers].add((id(self), threading.get_ident()))  # which engine, on which thread
         return reset(self, seed)
 
     def blow_up_doomed_run(self, duration):
@@ -99,7 +102,7 @@ def test_retries_on_two_workers_are_those_of_one_worker_in_order(compose, monkey
 
     monkeypatch.setattr(MujocoBackend, "reset", remember_seed)
     monkeypatch.setattr(MujocoBackend, "advance", blow_up_doomed_run)
-    points = {}
+    points, ran_on = {}, {1: set(), 2: set()}
     for workers in (1, 2):
         experiment = Experiment.of(compose(*SHORT, f"optimizer.workers={workers}"))
         point = experiment.evaluate_point(experiment.baseline_params, 3, point=0)
@@ -110,3 +113,6 @@ def test_retries_on_two_workers_are_those_of_one_worker_in_order(compose, monkey
         ]
     assert [status for status, _, _ in points[1][1]] == ["failed"]
     assert points[2] == points[1]
+    assert {thread for _, thread in ran_on[1]} == {threading.main_thread().ident} and len(ran_on[1]) == 1
+    engines, threads = {e for e, _ in ran_on[2]}, {t for _, t in ran_on[2]}
+    assert len(engines) == 2 and len(threads) == 2, ran_on[2]  # the 4 runs shared by two engines on two threads
