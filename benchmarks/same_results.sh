@@ -5,7 +5,7 @@
 # confirmation. Run it for two checkouts and compare the two golden.json files as JSON.
 #   benchmarks/same_results.sh CHECKOUT OUT [MODULE:Class.method the kill counts calls of]
 set -u
-C=$1; OUT=$2; KILL=${3:-allibot.experiment:Experiment.evaluate_point}
+C=$1; OUT=$2; KILL=${3:-allibot.env.experiment:Experiment.evaluate_point}  # before 2ae6ba3+1: allibot.experiment:...
 export PYTHONPATH=$C:$C/plugins MPLBACKEND=Agg
 mkdir -p $OUT; cd $OUT
 for b in mujoco pybullet; do
