@@ -179,6 +179,32 @@ def test_cfg_job_prints_the_values_a_calibration_gives_the_run(tmp_path):
     assert shown["robot"]["servo"]["lag_s"] == 0.05 and shown["calibration"] == str(calibrated)
 
 
+def test_a_calibrated_gait_parameter_the_runs_gait_lacks_is_not_applied_and_the_run_says_so(tmp_path):
+    """The thesis fit's file holds the trot's hip amplitude: a swimming run applies the rest."""
+    calibrated = tmp_path / "calibrated.yaml"
+    calibrated.write_text("robot.leg.foot_grip: 0.62\ngait.params.A_H: 40.0\n")
+    swim = ["gait=anguilliform", "terrain=water", f"calibration={calibrated}"]
+    cfg = compose_config(swim)
+    assert apply_calibration(cfg) == ["gait.params.A_H"]
+    assert cfg.robot.leg.foot_grip == 0.62 and "A_H" not in cfg.gait.params
+    trot = compose_config([f"calibration={calibrated}"])
+    assert apply_calibration(trot) == [] and trot.gait.params.A_H == 40.0
+    out = allibot(
+        *swim,
+        "mode=evaluate",
+        "optimizer.repeats=1",
+        "task.timeout_s=1",
+        f"hydra.run.dir={tmp_path / 'run'}",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    (warning,) = [line for line in out.stderr.splitlines() if "gait.params.A_H" in line]
+    assert (
+        warning
+        == "allibot: warning: calibration: gait.params.A_H is not a parameter of gait anguilliform; not applied"
+    )
+
+
 def test_the_generic_override_error_keeps_its_cause():
     from omegaconf.errors import ValidationError
 

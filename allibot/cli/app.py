@@ -44,10 +44,15 @@ def fail(message: str) -> NoReturn:
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def run(cfg: DictConfig) -> float | None:
     try:
-        apply_calibration(cfg)
+        not_applied = apply_calibration(cfg)
         validate(cfg)
     except ConfigError as exc:
         fail(str(exc))
+    for key in not_applied:
+        print(
+            f"allibot: warning: calibration: {key} is not a parameter of gait {cfg.gait.name}; not applied",
+            file=sys.stderr,
+        )
     for warning in warnings_for(cfg):
         print(f"allibot: warning: {warning}", file=sys.stderr)
     run_dir = Path(HydraConfig.get().runtime.output_dir)

@@ -17,6 +17,7 @@ from allibot.config.schema import AllibotConfig, register_configs
 from allibot.core.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+GAIT_PARAMS = "gait.params."  # where a calibration may fit a gait parameter
 GROUPS = ("robot", "terrain", "gait", "backend", "optimizer")  # the groups whose option a saved config names
 
 
@@ -103,20 +104,27 @@ def _merge_known(typed: DictConfig, saved: DictConfig) -> None:
             typed[key] = value  # a value, or a free-form mapping replaced whole (gait.search_space)
 
 
-def apply_calibration(cfg: DictConfig) -> None:
-    """``calibration=<calibrated.yaml>``: the keys ``mode=calibrate`` fitted, set on the config.
+def apply_calibration(cfg: DictConfig) -> list[str]:
+    """``calibration=<calibrated.yaml>``: the keys ``mode=calibrate`` fitted, set on the config;
+    returns the gait parameters of the file that this run's gait does not have, which are not
+    applied (a hip amplitude fitted on the trot, in a swimming run), as a fit lets such rows ride along.
 
     The file maps full config keys to values (``robot.leg.foot_grip: 0.62``). Its values
     win over the same keys given on the command line: a calibration is a whole, and a key
     changed by hand belongs in the file (docs/calibration.md)."""
     if cfg.calibration is None:
-        return
-    path = Path(cfg.calibration)
+        return []
+    path, not_applied = Path(cfg.calibration), []
     for key, value in read_calibration(path).items():
+        name = str(key).removeprefix(GAIT_PARAMS)
+        if str(key).startswith(GAIT_PARAMS) and name not in cfg.gait.params:
+            not_applied.append(str(key))
+            continue
         current = OmegaConf.select(cfg, str(key), default=None)
         if not isinstance(current, int | float) or isinstance(current, bool):
             raise ConfigError(f"calibration: '{key}' in {path} is not a numeric config key")
         OmegaConf.update(cfg, str(key), float(value), merge=False)
+    return not_applied
 
 
 def read_calibration(path: Path) -> dict:
