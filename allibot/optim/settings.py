@@ -4,12 +4,11 @@ Read from the config alone, without Ax: the first line of a run says them before
 
 from __future__ import annotations
 
-import dataclasses
-from enum import Enum
 from typing import Any
 
 from allibot.config.schema import AllibotConfig, OptimizerConfig
 from allibot.optim.objectives import is_multi_objective
+from allibot.record.codec import encode
 from allibot.tracking.mirror import ParentRun
 
 CONTEXT_KEYS = ("context", "context_range", "context_schedule")  # left out of a run without a context
@@ -26,21 +25,10 @@ def seed_points_in_use(opt: OptimizerConfig, with_prior: bool) -> int:
     return opt.prior_seed_points if with_prior else opt.seed_points
 
 
-def plain(value: Any) -> Any:
-    """``value`` with every Enum member replaced by its value, in lists and dicts too."""
-    if isinstance(value, Enum):
-        return value.value
-    if isinstance(value, list):
-        return [plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
-    return value
-
-
 def recorded_optimizer(opt: OptimizerConfig) -> dict[str, Any]:
     """The optimizer settings as the record and the MLflow parent keep them, in plain values: without
     a context, the context keys are left out."""
-    settings = plain(dataclasses.asdict(opt))
+    settings = encode(opt)
     if settings["context"] is None:
         for key in CONTEXT_KEYS:
             del settings[key]
@@ -57,7 +45,7 @@ def parent_run(cfg: AllibotConfig) -> ParentRun:
         "gait": gait.name,
         "optimizer": opt.name,
         "acquisition": acquisition_in_use(opt),
-        "objectives": ",".join(plain(opt.objectives)),
+        "objectives": ",".join(encode(opt.objectives)),
         **({"context": opt.context.value} if opt.context is not None else {}),
     }
     name = f"{gait.name}-{cfg.terrain.name}-{cfg.slope:+g}-{opt.name}-K{opt.max_evaluations}-seed{cfg.seed}"
