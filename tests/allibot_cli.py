@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import array
+import atexit
 import json
 import os
+import shutil
+import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -13,6 +19,8 @@ from mlflow.tracking import MlflowClient
 
 ROOT = Path(__file__).resolve().parents[1]
 CRASH_RUNNER = Path(__file__).with_name("crash_runner.py")
+FORK_SERVER = Path(__file__).with_name("fork_server.py")
+FORK_SWITCH = "ALLIBOT_TEST_FORK"  # 0: every command in a new interpreter (see ``python``)
 # The smallest optimization with every part (seed points, confirmation): for tests about what is around it.
 TINY = [
     "optimizer.max_evaluations=2",
@@ -35,14 +43,88 @@ def _env() -> dict[str, str]:
 
 
 def allibot(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "allibot", *args],
-        cwd=cwd,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    """``python -m allibot *args`` in ``cwd``, its output captured (a forked process: see ``python``)."""
+    return python("-m", "allibot", *args, cwd=cwd, timeout=timeout)
+
+
+def python(
+    *argv: str, cwd: Path, timeout: float = 300, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess:
+    """``python *argv`` in ``cwd`` with this checkout's environment, stdout and stderr captured.
+
+    The process is forked from tests/fork_server.py, which has the heavy imports done: it is a
+    process of its own (argv, folder, environment, streams, exit code, signals) that starts in
+    milliseconds. ``ALLIBOT_TEST_FORK=0`` starts a new interpreter instead, as a user's shell does."""
+    env = env or _env()
+    if os.environ.get(FORK_SWITCH, "1") == "0":
+        return subprocess.run(
+            [sys.executable, *argv], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+        )
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err, open(os.devnull) as stdin:
+        returncode = _fork_server().run(
+            list(argv), cwd, env, (stdin.fileno(), out.fileno(), err.fileno()), timeout
+        )
+        out.seek(0)
+        err.seek(0)
+        return subprocess.CompletedProcess(
+            [sys.executable, *argv], returncode, _text(out.read()), _text(err.read())
+        )
+
+
+def _text(data: bytes) -> str:
+    """As ``subprocess.run(text=True)`` decodes (universal newlines)."""
+    return data.decode("utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
+
+
+class _ForkServer:
+    """The client of one tests/fork_server.py, started on first use and ended with this process."""
+
+    def __init__(self) -> None:
+        self.folder = tempfile.mkdtemp(prefix="allibot-fork-")
+        self.path = os.path.join(self.folder, "socket")
+        self.process = subprocess.Popen(
+            [sys.executable, str(FORK_SERVER), self.path],
+            env=_env(),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+        )
+        while not os.path.exists(self.path):  # the server's imports are done when it is there
+            assert self.process.poll() is None, f"tests/fork_server.py ended with {self.process.returncode}"
+            time.sleep(0.01)
+        atexit.register(self.close)
+
+    def run(
+        self, argv: list[str], cwd: Path, env: dict[str, str], fds: tuple[int, int, int], timeout: float
+    ) -> int:
+        """Run ``python *argv`` as a forked child; its return code (``subprocess``'s convention)."""
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
+            conn.connect(self.path)
+            request = json.dumps({"argv": argv, "cwd": str(cwd), "env": env}).encode() + b"\n"
+            conn.sendmsg([request], [(socket.SOL_SOCKET, socket.SCM_RIGHTS, array.array("i", fds))])
+            replies = conn.makefile("rb")
+            pid = json.loads(replies.readline())["pid"]
+            conn.settimeout(timeout)
+            try:
+                line = replies.readline()
+            except TimeoutError:
+                os.kill(pid, signal.SIGKILL)
+                raise subprocess.TimeoutExpired(argv, timeout) from None
+            return json.loads(line)["returncode"]
+
+    def close(self) -> None:
+        self.process.kill()
+        self.process.wait()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+_server: _ForkServer | None = None
+
+
+def _fork_server() -> _ForkServer:
+    global _server
+    if _server is None or _server.process.poll() is not None:
+        _server = _ForkServer()
+    return _server
 
 
 def succeed(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -72,14 +154,7 @@ def start(cwd: Path, *args: str) -> subprocess.Popen:
 
 def crash(target: str, call: int, action: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
     """``python -m allibot`` with ``action`` (kill | sigint | raise) at the ``call``-th call of ``target``."""
-    return subprocess.run(
-        [sys.executable, str(CRASH_RUNNER), target, str(call), action, "--", *args],
-        cwd=cwd,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return python(str(CRASH_RUNNER), target, str(call), action, "--", *args, cwd=cwd)
 
 
 def assert_refused_in_one_line(tmp_path, override: str, key: str) -> None:

@@ -200,16 +200,9 @@ def tracked_slope_study(root: Path, sweep: Path, slopes: list[float]) -> str:
 
 
 def report_process(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    from tests.allibot_cli import _env
+    from tests.allibot_cli import python
 
-    return subprocess.run(
-        [sys.executable, "-m", "allibot.report", *args, "--no-mlflow"],
-        cwd=cwd,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return python("-m", "allibot.report", *args, "--no-mlflow", cwd=cwd)
 
 
 def test_report_of_an_experiment_beside_a_folder_of_its_name_and_of_a_relative_sweep(tmp_path):
