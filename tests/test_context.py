@@ -222,7 +222,6 @@ def test_evaluate_asks_the_finished_run_for_any_slope_in_range(contextual_run, c
     assert at_three.recommended_by.predicted_speed_cm_s == recorded["predicted_speed_cm_s"]
 
 
-@pytest.mark.slow  # two processes, about 30 s
 def test_a_killed_contextual_run_resumes_with_every_trials_slope(tmp_path):
     """SIGKILL in the second trial, then resume: nothing lost, the replacement at the slope it was to run."""
     run_dir = tmp_path / "run"
@@ -244,7 +243,6 @@ def test_a_killed_contextual_run_resumes_with_every_trials_slope(tmp_path):
     assert [r["confirmation"]["status"] for r in record["context"]["recommendations"]] == ["completed"] * 2
 
 
-@pytest.mark.slow  # two processes, about 30 s
 def test_a_contextual_run_killed_in_its_confirmations_keeps_the_first_and_runs_the_second_again(tmp_path):
     """Calls: 1 the baseline, 2-5 the trials, 6 and 7 the two slopes' confirmations; killed at 7."""
     run_dir = tmp_path / "run"

@@ -57,7 +57,7 @@ def assert_reached_at_the_true_speed(camera_speed_cm_s: float, true_run: dict) -
     assert camera_speed_cm_s == pytest.approx(true_run["speed_cm_s"], rel=SPEED_TOLERANCE), true_run
 
 
-@pytest.fixture(scope="module", params=["mirror", pytest.param("avr", marks=pytest.mark.slow)])
+@pytest.fixture(scope="module", params=["mirror", "avr"])
 def emulator(request, tmp_path_factory):
     with emulator_process(tmp_path_factory.mktemp("emulator"), request.param, GOAL) as info:
         yield info

@@ -60,7 +60,6 @@ def test_a_misleading_prior_is_set_aside_once_the_robot_contradicts_it(tmp_path)
     assert all(distance(p, wrong_peak) > 0.3 for p in later[1:]), later
 
 
-@pytest.mark.slow  # two whole loops to the target, about 40 s; bench_transfer.py measures the same at scale
 def test_a_misleading_prior_costs_the_cold_start_at_most_two_evaluations(tmp_path):
     wrong = load_prior(str(write_record(tmp_path / "sim", prior_points(bump((0.15, 0.85))))), "trot", SPACE)
     misled = evaluations_to_target(Loop(wrong, seed_points=1))

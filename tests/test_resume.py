@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from allibot.config.schema import Acquisition, OptimizerConfig
+from allibot.config.schema import Acquisition
 from tests.allibot_cli import (
     CLOSE_CHILD,
     EVALUATE,
@@ -200,17 +200,11 @@ def gp_kill_scenarios(acquisitions) -> dict:
     }
 
 
-# The default acquisition in every suite; the others and the two-objective run, with -m slow.
-DEFAULT_ACQUISITION = OptimizerConfig().acquisition
-SLOW_SCENARIOS = {
-    **gp_kill_scenarios([a for a in Acquisition if a != DEFAULT_ACQUISITION]),
-    # qLogNEHVI on two GPs: the longest chain (about 95 s on one core), so with the other acquisitions.
+SCENARIOS = {
+    **gp_kill_scenarios(list(Acquisition)),
     "kills_in_a_gp_trial_and_the_confirmation[multi_objective]": (
         kills_in_a_gp_trial_and_the_confirmation_of_a_multi_objective_run
     ),
-}
-SCENARIOS = {
-    **gp_kill_scenarios([DEFAULT_ACQUISITION]),
     "kills_at_baseline_seed_point_unclosed_child_confirmation_and_summary": (
         kills_at_the_baseline_a_seed_point_before_mlflow_closes_and_in_the_summary
     ),
@@ -242,19 +236,7 @@ def outcomes(tmp_path_factory) -> dict[str, BaseException | None]:
     return run_scenarios(tmp_path_factory, SCENARIOS)
 
 
-@pytest.fixture(scope="module")
-def slow_outcomes(tmp_path_factory) -> dict[str, BaseException | None]:
-    return run_scenarios(tmp_path_factory, SLOW_SCENARIOS)
-
-
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 def test_resume_reaches_the_budget_with_nothing_lost_or_repeated(outcomes, scenario):
     if outcomes[scenario] is not None:
         raise outcomes[scenario]
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("scenario", list(SLOW_SCENARIOS))
-def test_resume_with_every_other_acquisition(slow_outcomes, scenario):
-    if slow_outcomes[scenario] is not None:
-        raise slow_outcomes[scenario]
