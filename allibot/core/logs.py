@@ -16,9 +16,15 @@ LIBRARIES = ("ax", "mlflow")
 IMPORT_BANNERS = ("ax.storage.sqa_store.with_db_settings_base",)
 
 
+def _dropped(record: logging.LogRecord) -> bool:
+    return False
+
+
 def silence_import_banners() -> None:
+    """A filter, not ``disabled``: Hydra's job logging (``dictConfig`` with ``disable_existing_loggers:
+    false``) enables every existing logger again, after this runs and before Ax is imported."""
     for name in IMPORT_BANNERS:
-        logging.getLogger(name).disabled = True
+        logging.getLogger(name).addFilter(_dropped)
 
 
 def adopt_library_loggers() -> None:
