@@ -183,6 +183,9 @@ MARK = re.compile(r"^<!-- docs-test: skip (\w+) -->$")
 DATED = r"(?:<date>/<time>|\d{4}-\d{2}-\d{2}/\d{2}-\d{2}-\d{2})"
 RUN_FOLDER = re.compile(rf"(outputs/(?:multirun/)?){DATED}([\w./-]*)")
 ALLIBOT = re.compile(r"^python -m allibot(?=\s|$)")
+LIBRARY_INFO = re.compile(
+    r"^\[(INFO|DEBUG) |^\d{4}/\d\d/\d\d \d\d:\d\d:\d\d (INFO|DEBUG) "
+)  # Ax's, MLflow's formats
 OMITTED = [  # optional parts and "any other overrides"
     re.compile(r"\s\[(calibrate\.fit=\[key,\.\.\.\]|any other overrides)\]"),
     re.compile(r"\s(\.\.\.|…)(?=\s|$)"),
@@ -463,6 +466,9 @@ def run_in_its_doc(command: Command, sessions) -> None:
         return
     assert out.returncode == 0, f"$ {text}\nexit {out.returncode}\n{out.stderr[-3000:]}"
     assert "Traceback" not in out.stderr, f"$ {text}\n{out.stderr[-3000:]}"
+    if text.startswith("python -m allibot"):  # README, "Errors and exit codes": library chatter goes to the log
+        chatter = [line for line in (out.stdout + out.stderr).splitlines() if LIBRARY_INFO.match(line)]
+        assert not chatter, f"$ {text}\nAx's or MLflow's INFO on the terminal:\n" + "\n".join(chatter)
     if text.startswith("export "):
         session.exported.update(dict(a.split("=", 1) for a in shlex.split(text)[1:] if "=" in a))
 
