@@ -53,7 +53,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.allibot_cli import ROOT, TINY, _env
+from tests.allibot_cli import ROOT, TINY, _env, python
 from tests.servers import MlflowServer, Postgres, answers, free_port
 
 DOCS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))]
@@ -281,8 +281,18 @@ def documented_env(extra: dict[str, str] | None = None) -> dict[str, str]:
     return {**env, **(extra or {})}
 
 
+SHELL_SYNTAX = re.compile(r"[|&;<>$`(){}*?~\[\]\\]")  # outside quotes, beyond words: bash must read it
+QUOTED = re.compile(r"'[^']*'|\"[^\"$`\\]*\"")
+
+
 def run_documented(command: str, cwd: Path, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    """One documented command, in bash, as a user types it in ``cwd``: the one place commands run."""
+    """One documented command, as a user types it in ``cwd``: the one place commands run.
+
+    A plain ``python ...`` line (words and quotes only, split as bash splits them) runs as a forked
+    process (tests/allibot_cli.py's ``python``); anything else runs in bash as written."""
+    words = None if SHELL_SYNTAX.search(QUOTED.sub("", command)) else shlex.split(command)
+    if words and words[0] == "python" and len(words) > 1:
+        return python(*words[1:], cwd=cwd, env=documented_env(env), timeout=COMMAND_TIMEOUT_S)
     return subprocess.run(
         command,
         shell=True,
