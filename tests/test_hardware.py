@@ -1,8 +1,7 @@
 """backend=robot against the emulator: a real pty, a real MJPEG stream, real OpenCV; faults end runs cleanly.
 
 Every test runs against the Python mirror of the firmware and against the built firmware
-in simavr (``--firmware avr``, slow: the whole set takes minutes); the host runs on the
-emulator's clock (lock-step). One short run on the AVR firmware stays in every run.
+in simavr (``--firmware avr``); the host runs on the emulator's clock (lock-step).
 """
 
 from __future__ import annotations
