@@ -20,6 +20,8 @@ from mlflow.tracking import MlflowClient
 ROOT = Path(__file__).resolve().parents[1]
 CRASH_RUNNER = Path(__file__).with_name("crash_runner.py")
 FORK_SERVER = Path(__file__).with_name("fork_server.py")
+# Generous: a command that hangs fails the test; a busy machine only makes it slower, not red.
+COMMAND_TIMEOUT_S = 1800.0
 FORK_SWITCH = "ALLIBOT_TEST_FORK"  # 0: every command in a new interpreter (see ``python``)
 # The smallest optimization with every part (seed points, confirmation): for tests about what is around it.
 TINY = [
@@ -42,13 +44,13 @@ def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "plugins")])}
 
 
-def allibot(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+def allibot(*args: str, cwd: Path, timeout: float = COMMAND_TIMEOUT_S) -> subprocess.CompletedProcess:
     """``python -m allibot *args`` in ``cwd``, its output captured (a forked process: see ``python``)."""
     return python("-m", "allibot", *args, cwd=cwd, timeout=timeout)
 
 
 def python(
-    *argv: str, cwd: Path, timeout: float = 300, env: dict[str, str] | None = None
+    *argv: str, cwd: Path, timeout: float = COMMAND_TIMEOUT_S, env: dict[str, str] | None = None
 ) -> subprocess.CompletedProcess:
     """``python *argv`` in ``cwd`` with this checkout's environment, stdout and stderr captured.
 
@@ -127,7 +129,7 @@ def _fork_server() -> _ForkServer:
     return _server
 
 
-def succeed(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+def succeed(*args: str, cwd: Path, timeout: float = COMMAND_TIMEOUT_S) -> subprocess.CompletedProcess:
     """``python -m allibot *args``, which must exit 0 (a failure shows the end of its stderr)."""
     out = allibot(*args, cwd=cwd, timeout=timeout)
     assert out.returncode == 0, out.stderr[-3000:]

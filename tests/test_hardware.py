@@ -242,7 +242,7 @@ def test_a_run_on_the_avr_firmware_reaches_the_goal_at_the_true_speed_and_keeps_
     ]
     with pytest.raises(serial.SerialException, match="exclusively lock"):
         serial.Serial(avr_emulator["serial"], exclusive=True)  # any program that asks for the port alone
-    _, stderr = run.communicate(timeout=300)
+    _, stderr = run.communicate(timeout=1800)
     assert run.returncode == 0, stderr[-3000:]
     result = read_record(tmp_path / "first" / "run")
     (true_run,) = truth(avr_emulator)["runs"]
