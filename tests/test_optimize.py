@@ -29,6 +29,12 @@ def test_optimization_records_every_trial_once_in_result_and_mlflow(tmp_path):
         assert len(t["speeds_cm_s"]) == 2
         assert t["seconds"] > 0  # the trial's cost, what ei_per_second_plus divides by
     assert [t["generator"] for t in trials] == ["Sobol"] * 3 + ["GP"] * 3
+    # A trial at a point already measured (each tuned value within a thousandth of its range) says which.
+    ranges = {n: high - low for n, (low, high) in result["search_space"].items()}
+    points = [(0, result["baseline"]["params"])] + [(t["index"], t["params"]) for t in trials]
+    for k, t in enumerate(trials, start=1):
+        same = [i for i, p in points[:k] if all(abs(p[n] - t["params"][n]) <= 1e-3 * r for n, r in ranges.items())]
+        assert t.get("repeat_of") == (same[0] if same else None), t
     assert set(result["baseline"]) >= {"params", "speeds_cm_s", "speed_cm_s"}
     best = max(t["mean_speed_cm_s"] for t in trials)
     assert result["best"]["speed_cm_s"] == best and set(result["best"]) >= {"params", "speed_cm_s", "sem_cm_s"}

@@ -201,3 +201,45 @@ def test_todays_finished_run_resumes_into_a_new_store_and_is_reported(tmp_path):
     report([str(run_dir), "--out", str(tmp_path / "report"), "--no-mlflow"])
     page = (tmp_path / "report" / "report.md").read_text()
     assert f"{written['best']['speed_cm_s']:.2f}" in page
+
+
+def test_a_trial_at_a_point_already_measured_says_which(tmp_path):
+    """``repeat_of``: the earlier point (0: the baseline) a trial measures again, each tuned value within
+    a thousandth of its range; with a context, at the same slope only."""
+    from allibot.optim.record import RunRecord
+    from allibot.record.results import ContextResult, Header
+
+    def measured(params: dict[str, float]) -> PointSummary:
+        return PointSummary(params=params, speeds_cm_s=[5.0], mean_speed_cm_s=5.0, episode_statuses=["reached"])
+
+    space = {"A_K": [15.0, 30.0], "T": [3.0, 6.0]}
+    result = OptimizationResult(Header("optimize", "mujoco", "rough", 0.0, "trot", 0), search_space=space)
+    result.baseline = Baseline(measurement=measured({"A_K": 20.0, "T": 4.5, "A_H": 30.0}))
+    record = RunRecord(tmp_path, result)
+    record.trials.append(
+        Trial(measurement=measured({"A_K": 30.0, "T": 3.0}), index=1, status=TrialStatus.COMPLETED)
+    )
+    abandoned = Trial(
+        measurement=PointSummary(params={"A_K": 25.0, "T": 4.0}), index=2, status=TrialStatus.ABANDONED
+    )
+    record.trials.append(abandoned)
+    again = record.begin_trial(3, {"A_K": 29.99, "T": 3.002}, "GP", None)
+    fresh = record.begin_trial(4, {"A_K": 25.0, "T": 4.0}, "GP", None)  # where only an abandoned trial was
+    baseline_again = record.begin_trial(5, {"A_K": 20.0, "T": 4.5}, "GP", None)
+    assert (again.repeat_of, fresh.repeat_of, baseline_again.repeat_of) == (1, None, 0)
+    from allibot.tracking.messages import repeated  # the end of the trial's terminal line
+
+    assert [repeated(t) for t in (again, fresh, baseline_again)] == [
+        " (trial 1's point again)",
+        "",
+        " (the baseline again)",
+    ]
+    assert record.measured_index({"A_K": 29.98, "T": 3.0}, None) is None  # 0.02 > 15 / 1000
+    assert record.measured_index({"A_K": 30.0, "T": 3.004}, None) is None  # 0.004 > 3 / 1000
+    saved = to_json(result)["trials"]
+    assert saved[2]["repeat_of"] == 1 and "repeat_of" not in saved[3]  # left out when null
+    # With a context the slope is a coordinate too: the same gait at another slope is a new point.
+    result.context = ContextResult("slope", range=[-5.0, 5.0], schedule=[-5.0, 5.0])
+    result.trials[0].slope_deg = -5.0
+    assert record.measured_index({"A_K": 30.0, "T": 3.0}, 5.0) is None
+    assert record.measured_index({"A_K": 30.0, "T": 3.0}, -5.0) == 1

@@ -26,6 +26,9 @@ from allibot.record.results import (
     save_result,
 )
 
+CONTEXT_KEY = "slope_deg"  # the slope, compared as one more coordinate with a context
+SAME_POINT = 1e-3  # two points closer than this fraction of every tuned range (and the slope's) are one gait
+
 
 @dataclass
 class RunRecord:
@@ -93,12 +96,39 @@ class RunRecord:
 
     def begin_trial(self, index: int, params: dict[str, float], generator: str, slope_deg: float | None) -> Trial:
         """A trial ``running`` in the record (saved by the caller, once its MLflow run is known);
-        ``slope_deg``: with a context, the slope it runs at."""
+        ``slope_deg``: with a context, the slope it runs at. A trial at a point already measured
+        says which (``repeat_of``)."""
         trial = Trial(
-            measurement=PointSummary(params=params), index=index, generator=generator, slope_deg=slope_deg
+            measurement=PointSummary(params=params),
+            index=index,
+            generator=generator,
+            slope_deg=slope_deg,
+            repeat_of=self.measured_index(params, slope_deg),
         )
         self.trials.append(trial)
         return trial
+
+    def measured_index(self, params: dict[str, float], slope_deg: float | None) -> int | None:
+        """The index of the first measured point (0: the baseline; completed and failed trials) at
+        ``params`` and ``slope_deg``, each tuned value within ``SAME_POINT`` of its range; or None."""
+        result = self.result
+        ranges = {name: (float(low), float(high)) for name, (low, high) in result.search_space.items()}
+        if result.context is not None and result.context.range:
+            ranges[CONTEXT_KEY] = (float(result.context.range[0]), float(result.context.range[1]))
+
+        def values(point: dict[str, float], slope: float | None) -> dict[str, float]:
+            return {**{n: float(point[n]) for n in result.search_space}, CONTEXT_KEY: slope or 0.0}
+
+        here = values(params, slope_deg)
+        measured = [(0, result.baseline, result.header.slope_deg)] if result.baseline is not None else []
+        measured += [(t.index, t, t.slope_deg) for t in self.trials]
+        for index, entry, slope in measured:
+            if entry.status not in (TrialStatus.COMPLETED, TrialStatus.FAILED) or not entry.measurement.runs:
+                continue
+            there = values(entry.measurement.params, slope if result.context is not None else None)
+            if all(abs(here[n] - there[n]) <= SAME_POINT * (high - low) for n, (low, high) in ranges.items()):
+                return index
+        return None
 
     def finish(self, entry: Trial | Confirmation, point: PointSummary) -> None:
         """A trial's or confirmation's measurement: the one place a summary is copied into an entry."""

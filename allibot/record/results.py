@@ -112,6 +112,9 @@ class Trial:
     # optimizer.context=slope: the slope this trial ran at (chosen by the schedule, not by Ax);
     # left out of the JSON without a context.
     slope_deg: float | None = omitted_when_null()
+    # A trial at a point already measured (docs/optimizer.md, "A point already measured"): the index
+    # of the first trial there (0: the baseline); left out of the JSON otherwise.
+    repeat_of: int | None = omitted_when_null()
 
 
 @dataclass(kw_only=True)

@@ -147,6 +147,7 @@ def measured(point: Point, entry: Entry, result: OptimizationResult, budget: int
         where = f" ({point.source})" if point.slope_deg is None else f"{at(point.slope_deg)} (context)"
         return f"confirmed {params}{where}: {with_sem(entry.measurement)}"
     failed = f" ({entry.status}: {entry.measurement.reason})" if entry.status == TrialStatus.FAILED else ""
+    failed += repeated(entry)
     best = result.best
     where = "" if result.context is None else at(result.header.slope_deg)
     weight = "" if point.prior_weight is None else f"; prior weight {point.prior_weight:.2f}"
@@ -154,6 +155,13 @@ def measured(point: Point, entry: Entry, result: OptimizationResult, budget: int
         f"{trial_title(point, budget)} {params}: {format_speed(entry.measurement.mean_speed_cm_s)}{failed}; "
         f"best{where} {format_speed(best.speed_cm_s if best else None)}{weight}"
     )
+
+
+def repeated(trial: Trial) -> str:
+    """`` (trial 4's point again)``, `` (the baseline again)`` for a trial at a point already measured."""
+    if trial.repeat_of is None:
+        return ""
+    return " (the baseline again)" if trial.repeat_of == 0 else f" (trial {trial.repeat_of}'s point again)"
 
 
 def started(result: OptimizationResult, plan: Plan) -> str:
