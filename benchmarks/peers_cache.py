@@ -202,7 +202,7 @@ def dense_search(
 
     candidates = [s["best"] for s in state["local"]]
     if len(state["recheck"]) < len(candidates):
-        log(f"  recheck: the {len(candidates)} local searches' best points, {settings.recheck} fresh runs each")
+        log(f"  recheck: the {len(candidates)} local searches' best points, {settings.recheck} fresh run(s) each")
     for u in candidates[len(state["recheck"]) :]:
         state["recheck"].append(speed(np.array(u), settings.recheck, RECHECK_POINT))
         write_json(path, state)
