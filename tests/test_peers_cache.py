@@ -131,3 +131,38 @@ def test_other_search_settings_start_the_search_again(tmp_path):
     calls: list[tuple[int, int]] = []
     pc.dense_search(bowl(calls), 3, path, pc.SearchSettings(points=8, starts=1, local=10, recheck=2), log=print)
     assert calls[0] == (3, pc.SWEEP_POINT)
+
+
+def load_bench():
+    spec = importlib.util.spec_from_file_location("bench_peers", HERE.parent / "benchmarks" / "bench_peers.py")
+    bench = sys.modules.setdefault("bench_peers", importlib.util.module_from_spec(spec))
+    spec.loader.exec_module(bench)
+    return bench
+
+
+def test_the_race_saves_a_run_and_reads_it_back_with_the_baseline_first(tmp_path, monkeypatch):
+    """bench_peers.race on hartmann3 (no simulation): random search, the baseline inside K_E = 5."""
+    bench = load_bench()
+    monkeypatch.setattr(bench, "RUNS", pc.RunStore(tmp_path))
+    task, (method,) = bench.TASKS["hartmann3"], bench.available(["random"]).values()
+    inside = bench.RaceProtocol(baseline_in_budget=True, runs=None)
+    outcome = bench.race(task, method, inside, budget=5, seed=4, confirm=3)
+
+    noise, points = np.random.default_rng(4), np.random.default_rng(4).random((4, 3))
+    centre = {"x1": 0.5, "x2": 0.5, "x3": 0.5}
+    expected = [(centre, bench.hartmann3(centre) + noise.normal(0.0, 0.1))]
+    for u in points:
+        point = dict(zip(("x1", "x2", "x3"), map(float, u), strict=True))
+        expected.append((point, bench.hartmann3(point) + noise.normal(0.0, 0.1)))
+    assert [o.point for o in outcome.observed] == [point for point, _ in expected]
+    assert [o.value for o in outcome.observed] == pytest.approx([value for _, value in expected], abs=1e-12)
+    best = max(expected, key=lambda e: e[1])[0]
+    assert outcome.recommended == best and outcome.true_value == bench.hartmann3(best)
+    assert outcome.suggestions == 4 and not outcome.cached
+
+    (saved,) = tmp_path.glob("hartmann3/random-seed4-*.json")
+    again = bench.race(task, method, inside, budget=5, seed=4, confirm=3)
+    assert again.cached and again.observed == outcome.observed and again.true_value == outcome.true_value
+    outside = bench.race(task, method, bench.RaceProtocol(False, None), budget=5, seed=4, confirm=3)
+    assert not outside.cached and outside.observed[0].point != centre  # another protocol, another run
+    assert len(list(tmp_path.glob("hartmann3/*.json"))) == 2 and saved.exists()
