@@ -61,8 +61,8 @@ protocol (baseline in or out, runs per evaluation), the source of its adapter, o
 objectives and the recorder, and the peer library's version; for this project's methods
 also the digest of the ``allibot`` package's source and of its resolved optimizer config.
 A rerun of the same command reuses the finished runs and runs only the missing ones, so a
-stopped race goes on where it stopped; a change to allibot re-runs this project's methods
-only, and the peers' results are reused.
+stopped race goes on from its last finished run (the one it was in starts again); a change
+to allibot re-runs this project's methods only, and the peers' results are reused.
 
 Tasks: ``thesis3d`` (the default config: trot, rough floor 0 deg, A_K, A_B, T), ``gait5d``
 (``experiment=gait5d``: body_phase and phase_lag too), ``hartmann3``.
@@ -88,18 +88,16 @@ and plots the median best-so-far observed value per evaluation in benchmarks/out
 (``peers_<task>.png`` for the default protocol, ``peers_<task>_<in|out>-budget_r<N>.png``
 for another).
 
-How long, measured in K_E = 5 smoke runs on the 2-core development machine (not a whole
-race): one simulated run took 0.35 s (gait5d, MuJoCo, 3 workers, beside one other benchmark)
-and up to 1.3 s beside a test suite. The optimum's search takes at most 256 x 3 + 3 x (50 + d)
-x 5 + 3 x 20 runs (1,623 for thesis3d, 1,653 for gait5d): about 10 min per simulator task at
-0.35 s a run, once. A method's run costs its evaluations' runs (K_E times the runs per
-evaluation, the baseline's too, and ``--confirm``) and its optimizer's own time per
-suggestion: Optuna's GP 0.1-0.25 s, Ax's default 0.1 s (no model yet: the box's centre, then
-Sobol points), this
-project's 0.8 s (thesis3d, 1 GP trial of 4) to 2.9 s (gait5d, 2 GP trials of 5, busy
-machine); a GP suggestion costs more as the trials grow. Its ``run_optimize`` also writes
-MLflow, its record and figures: about 4 s of the thesis3d run. A rerun whose runs are all
-saved took 17 s (thesis3d, 3 methods: imports, configs and the fingerprint's 3 runs).
+How long, measured in smoke runs on the 2-core development machine (not a whole race): one
+simulated run took 0.35 s (gait5d, MuJoCo, 3 workers, beside one other benchmark) and 0.7 to
+1.3 s beside a test suite. The optimum's search takes at most 256 x 3 + 3 x (50 + d) x 5 +
+3 x 20 runs (1,623 for thesis3d, 1,653 for gait5d): 10 to 20 min per simulator task, once.
+A method's run costs its evaluations' runs (K_E times the runs per evaluation, the
+baseline's too, and ``--confirm``) and its optimizer's own time: one gait5d seed at K_E = 15,
+the baseline inside, 1 run per evaluation, beside a test suite (load average 4-6), took 24 s
+for this project (1.1 s of its own per suggestion; its ``run_optimize`` also writes MLflow,
+its record and figures) and 18 s for Optuna's GP (0.5 s per suggestion). A rerun whose runs
+are all saved took 17 s (thesis3d, 3 methods: imports, configs and the fingerprint's 3 runs).
 """
 
 from __future__ import annotations
