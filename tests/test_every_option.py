@@ -18,7 +18,7 @@ from ax.generators.torch.botorch_modular.acquisition import Acquisition as AxAcq
 from gpytorch.likelihoods import FixedNoiseGaussianLikelihood, GaussianLikelihood
 from torch.quasirandom import SobolEngine
 
-from allibot.config.schema import Acquisition, Incumbent, NoiseModel, Strategy
+from allibot.config.schema import Acquisition, Incumbent, LengthscalePrior, NoiseModel, Strategy
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.ax_private import acquisition_model, fitted_model
 from allibot.optim.ei_plus import best_posterior_mean
@@ -177,6 +177,35 @@ def test_a_failed_gp_point_with_measured_noise_is_told_the_largest_standard_erro
     noise = fitted_model(loop.strategy, GP_NODE).likelihood.noise
     assert float(noise.max()) == pytest.approx(float(noise.min()) * 16.0, rel=1e-3)  # 0.4² : 0.1²
     assert int((noise == noise.max()).sum()) == 2  # the baseline's 0.4 run and the failed point
+
+
+# The length-scale prior's log-normal (μ, σ) over the trot's 3 parameters, worked out by hand:
+# BoTorch's median e^(√2 + ln(3)/2); the unit prior's mode e^(μ - σ²) = 1.
+LENGTHSCALE_PRIORS = {
+    LengthscalePrior.dimension_scaled: (2**0.5 + 0.5493061443340549, 3**0.5),
+    LengthscalePrior.unit: (0.25, 0.5),
+}
+
+
+@pytest.mark.parametrize("lengthscale_prior", list(LengthscalePrior))
+def test_each_kernel_prior_is_the_fitted_gps(compose, lengthscale_prior):
+    """The GP fitted for the first GP trial carries the chosen length-scale prior and the signal
+    variance's Gamma(2, rate) prior of ``optimizer.signal_variance_rate``."""
+    assert set(LENGTHSCALE_PRIORS) == set(LengthscalePrior)
+    loop = loop_for(
+        compose,
+        f"optimizer.lengthscale_prior={lengthscale_prior}",
+        "optimizer.signal_variance_rate=1.5",
+        "optimizer.seed_points=1",
+    )
+    replicated_points(loop)
+    index, params, generator = loop.next_trial()
+    assert generator == "GP" and inside(loop, params)
+    kernel = fitted_model(loop.strategy, GP_NODE).covar_module
+    loc, scale = LENGTHSCALE_PRIORS[lengthscale_prior]
+    lengthscale = kernel.base_kernel.lengthscale_prior
+    assert (float(lengthscale.loc), float(lengthscale.scale)) == pytest.approx((loc, scale))
+    assert (float(kernel.outputscale_prior.concentration), float(kernel.outputscale_prior.rate)) == (2.0, 1.5)
 
 
 # The generators of 3 trials after the baseline with K_S = 2: Sobol then the GP, or no GP at all.

@@ -125,6 +125,14 @@ class Incumbent(StrEnum):
     observed = "observed"
 
 
+class LengthscalePrior(StrEnum):
+    """The GP's length-scale prior, in the unit box: BoTorch's, whose median grows with √d
+    (Hvarfner et al. 2024), or one whose mode is the box's width whatever d (Optuna's GP's)."""
+
+    dimension_scaled = "dimension_scaled"
+    unit = "unit"
+
+
 class NoiseModel(StrEnum):
     """One homoscedastic noise level fitted (MATLAB's), or each point's standard error."""
 
@@ -161,6 +169,8 @@ class OptimizerConfig:
     workers: int = 0  # a point's repeats at once on this many engines; 0: 1.5 per core of this job's share
     exploration_ratio: float = 0.5  # EI-plus over-exploitation threshold t_σ
     incumbent: Incumbent = Incumbent.posterior_mean
+    lengthscale_prior: LengthscalePrior = LengthscalePrior.dimension_scaled
+    signal_variance_rate: float = 0.15  # the rate of the signal variance's Gamma(2, rate) prior
     noise: NoiseModel = NoiseModel.fitted
     # Earlier optimizations (run dirs or MLflow run ids, one or a list) whose points inform the GP:
     # its mean is their landscape, weighted by what this run's points say (docs/optimizer.md).

@@ -71,6 +71,9 @@ def _validate_gait(cfg: DictConfig) -> None:
 
 def _validate_optimizer(opt: DictConfig) -> None:
     _require(opt.exploration_ratio > 0, f"optimizer.exploration_ratio: {opt.exploration_ratio} must be > 0")
+    _require(
+        opt.signal_variance_rate > 0, f"optimizer.signal_variance_rate: {opt.signal_variance_rate} must be > 0"
+    )
     _require(opt.workers >= 0, f"optimizer.workers: {opt.workers} must be >= 0 (0: 1.5 per core on MuJoCo)")
     _require(opt.repeats >= 1, f"optimizer.repeats: {opt.repeats} must be a whole number >= 1")
     _require(opt.max_retries >= 0, f"optimizer.max_retries: {opt.max_retries} must be a whole number >= 0")

@@ -23,6 +23,7 @@ from allibot.optim.ax_private import (
     set_acquisition_options,
 )
 from allibot.optim.context import CONTEXT_PARAMETER, posterior_mean_maximiser
+from allibot.optim.kernel import KernelPriors
 from allibot.optim.objectives import (
     COST_METRIC,
     SPEED_METRIC,
@@ -145,6 +146,7 @@ class AxLoop:
             seed,
             opt.exploration_ratio,
             opt.incumbent,
+            KernelPriors.of(opt),
             prior=prior,
             bounds=list(space.values()),
         )

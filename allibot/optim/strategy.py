@@ -23,7 +23,7 @@ from botorch.models import SingleTaskGP
 
 from allibot.config.schema import Acquisition, Incumbent, Strategy
 from allibot.optim.ei_plus import ExpectedImprovementPlus
-from allibot.optim.kernel import kernel_options
+from allibot.optim.kernel import DEFAULT_PRIORS, KernelPriors, kernel_options
 from allibot.optim.prior_gp import PriorGP
 from allibot.optim.priors import PriorPoints
 from allibot.optim.settings import MULTI_OBJECTIVE_ACQUISITION
@@ -86,7 +86,7 @@ def gp_node(
     dims: int,
     exploration_ratio: float,
     incumbent: Incumbent = Incumbent.posterior_mean,
-    priors: bool = True,
+    priors: KernelPriors = DEFAULT_PRIORS,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
 ) -> GenerationNode:
@@ -148,7 +148,7 @@ def build_strategy(
     seed: int,
     exploration_ratio: float,
     incumbent: Incumbent = Incumbent.posterior_mean,
-    priors: bool = True,
+    priors: KernelPriors = DEFAULT_PRIORS,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
 ) -> GenerationStrategy:
