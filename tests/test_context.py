@@ -19,7 +19,7 @@ from allibot.core.progress import Progress
 from allibot.env.experiment import Experiment
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.context import context_schedule, slope_for
-from allibot.optim.ei_plus import at_fixed_features
+from allibot.optim.ei_plus import at_fixed_features, best_observed_at
 from allibot.optim.run import run_optimize
 from allibot.record.results import (
     Baseline,
@@ -103,6 +103,15 @@ def test_the_incumbent_is_taken_at_the_trials_slope():
     assert moved[:, 3].tolist() == [2.0, 2.0] and torch.equal(moved[:, :3], sampled[:, :3])
     assert sampled[:, 3].tolist() == [-5.0, 5.0]  # the model's own training inputs are untouched
     assert at_fixed_features(sampled, None) is sampled  # without a context: as before
+
+
+def test_the_observed_incumbent_is_the_fastest_point_measured_at_the_trials_slope():
+    sampled = torch.tensor([[20.0, -5.0], [25.0, 5.0], [30.0, -5.0]], dtype=torch.double)
+    speeds = torch.tensor([[1.5], [9.0], [-2.0]], dtype=torch.double)  # standardized: below zero too
+    assert best_observed_at(sampled, speeds, {1: -5.0}) == 1.5  # the 9.0 is another slope's
+    assert best_observed_at(sampled, speeds, {1: 5.0}) == 9.0
+    assert best_observed_at(sampled, speeds - 5.0, {1: -5.0}) == -3.5  # the best is below zero
+    assert best_observed_at(sampled, speeds, {1: 0.0}) is None  # no gait measured at this slope yet
 
 
 def test_a_contextual_record_round_trips_and_a_plain_one_has_no_context_keys(tmp_path):

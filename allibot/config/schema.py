@@ -119,7 +119,8 @@ class Acquisition(StrEnum):
 
 
 class Incumbent(StrEnum):
-    """EI's incumbent: the best posterior mean at the sampled points (MATLAB's), or the best observed."""
+    """EI's incumbent: the best observed mean (the default), or the best posterior mean at the
+    sampled points (MATLAB's, ``optimizer=matlab``); docs/optimizer.md, "Incumbent"."""
 
     posterior_mean = "posterior_mean"
     observed = "observed"
@@ -168,7 +169,7 @@ class OptimizerConfig:
     confirm_repeats: int = 3  # fresh runs at the recommended point at the end; 0 skips them
     workers: int = 0  # a point's repeats at once on this many engines; 0: 1.5 per core of this job's share
     exploration_ratio: float = 0.5  # EI-plus over-exploitation threshold t_σ
-    incumbent: Incumbent = Incumbent.posterior_mean
+    incumbent: Incumbent = Incumbent.observed
     lengthscale_prior: LengthscalePrior = LengthscalePrior.dimension_scaled
     signal_variance_rate: float = 0.15  # the rate of the signal variance's Gamma(2, rate) prior
     noise: NoiseModel = NoiseModel.fitted

@@ -70,6 +70,15 @@ def at_fixed_features(
     return moved
 
 
+def best_observed_at(x: torch.Tensor, y: torch.Tensor, fixed_features: dict[int, float]) -> float | None:
+    """The best observed value among the sampled points ``x`` (values ``y``) whose fixed features (a
+    context: the trial's slope) have the trial's values; None if none was sampled there."""
+    here = torch.ones(x.shape[0], dtype=torch.bool)
+    for column, value in fixed_features.items():
+        here &= torch.isclose(x[:, column], torch.tensor(value, dtype=x.dtype))
+    return float(y[here].max()) if bool(here.any()) else None
+
+
 def posterior_and_noise_std(model: Model, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """σ_Q(x) of the latent function and the observation-noise σ, on the model's output scale."""
     with torch.no_grad():
@@ -125,8 +134,9 @@ class ExpectedImprovementPlus(Acquisition):
     """Ax ``Acquisition`` that applies the EI-plus over-exploitation rule around EI.
 
     Options: ``exploration_ratio`` (t_σ), ``incumbent``: ``posterior_mean`` (MATLAB's:
-    EI improves on the best posterior mean at the sampled points) or ``observed`` (BoTorch's
-    default: the best observed value), and ``per_second`` with ``costs`` (rows of the
+    EI improves on the best posterior mean at the sampled points) or ``observed`` (BoTorch's:
+    the best observed value; with a context, the best observed at the trial's slope, or the
+    best posterior mean there if none was sampled at it), and ``per_second`` with ``costs`` (rows of the
     measured points' parameters and wall seconds, kept current by ``AxLoop``): EI per
     predicted second. With fewer than two costs, per second is plain EI."""
 
@@ -149,11 +159,17 @@ class ExpectedImprovementPlus(Acquisition):
         if cost is not None:
             logger.info("EI per second: timing GP fitted on %d measured point(s)", self.costs_used)
 
-        incumbent_at = at_fixed_features(self.X_observed, kwargs.get("fixed_features"))
+        fixed = kwargs.get("fixed_features")
+        incumbent_at = at_fixed_features(self.X_observed, fixed)
 
         def choose(model: Model):
             extra = {}
-            if self.options.get("incumbent", "posterior_mean") == "posterior_mean" and n_observed:
+            observed = self.options.get("incumbent", "posterior_mean") == "observed"
+            if n_observed and observed and fixed:  # with a context: the best observed at this slope
+                (data,) = self.surrogate.training_data
+                best = best_observed_at(data.X, data.Y, fixed)
+                extra["best_f"] = best_posterior_mean(model, incumbent_at) if best is None else best
+            elif n_observed and not observed:
                 extra["best_f"] = best_posterior_mean(model, incumbent_at)
             per_second = None if cost is None else (lambda log_ei: PerSecond(log_ei, cost))
             with acquisition_on(self, model, wrap=per_second, **extra):

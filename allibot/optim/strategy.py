@@ -21,7 +21,7 @@ from botorch.acquisition import (
 from botorch.acquisition.multi_objective.logei import qLogNoisyExpectedHypervolumeImprovement
 from botorch.models import SingleTaskGP
 
-from allibot.config.schema import Acquisition, Incumbent, Strategy
+from allibot.config.schema import Acquisition, Incumbent, OptimizerConfig, Strategy
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 from allibot.optim.kernel import DEFAULT_PRIORS, KernelPriors, kernel_options
 from allibot.optim.prior_gp import PriorGP
@@ -85,7 +85,7 @@ def gp_node(
     acquisition: str,
     dims: int,
     exploration_ratio: float,
-    incumbent: Incumbent = Incumbent.posterior_mean,
+    incumbent: Incumbent = OptimizerConfig.incumbent,
     priors: KernelPriors = DEFAULT_PRIORS,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
@@ -147,7 +147,7 @@ def build_strategy(
     dims: int,
     seed: int,
     exploration_ratio: float,
-    incumbent: Incumbent = Incumbent.posterior_mean,
+    incumbent: Incumbent = OptimizerConfig.incumbent,
     priors: KernelPriors = DEFAULT_PRIORS,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
