@@ -66,8 +66,9 @@ to allibot re-runs this project's methods only, and the peers' results are reuse
 
 Tasks: ``thesis3d`` (the default config: trot, rough floor 0 deg, A_K, A_B, T), ``gait5d``
 (``experiment=gait5d``: body_phase and phase_lag too), ``hartmann3``.
-Methods: ``ei_plus`` (this project, ``run_optimize`` end to end with its confirmation off,
-the race measures its own; on hartmann3 its generation strategy through the Ax Client) and
+Methods: ``ei_plus`` (this project's default, ``run_optimize`` end to end with its confirmation
+off, the race measures its own; on hartmann3 its generation strategy through the Ax Client;
+``--set optimizer=matlab`` races the thesis's settings exactly) and
 any other acquisition of this project given with ``--acquisitions`` (``--set`` overrides this
 project's config for all of them, e.g. ``optimizer.seed_points=5``: a variant to race);
 ``ax_default`` (Ax's own generation strategy); ``optuna_tpe``, ``optuna_gp``, ``skopt_gp``,
