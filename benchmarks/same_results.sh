@@ -4,6 +4,7 @@
 # (its package and plugins), into OUT; OUT/golden.json holds the speeds, trials, model best and
 # confirmation. Run it for two checkouts and compare the two golden.json files as JSON.
 #   benchmarks/same_results.sh CHECKOUT OUT [MODULE:Class.method the kill counts calls of]
+# EXTRA: overrides for the optimizations (EXTRA=optimizer=matlab: the default before the incumbent changed).
 set -u
 C=$1; OUT=$2; KILL=${3:-allibot.env.experiment:Experiment.evaluate_point}  # before 2ae6ba3+1: allibot.experiment:...
 export PYTHONPATH=$C:$C/plugins MPLBACKEND=Agg
@@ -14,8 +15,9 @@ for b in mujoco pybullet; do
     python -m allibot mode=evaluate backend=$b terrain=$t gait=$g hydra.run.dir=$OUT/eval_${b}_$t > $OUT/eval_${b}_$t.out 2>&1
   done
 done
-python -m allibot optimizer.max_evaluations=6 seed=0 hydra.run.dir=$OUT/opt > $OUT/opt.out 2>&1
-python $C/tests/crash_runner.py $KILL 5 kill -- optimizer.max_evaluations=6 seed=0 hydra.run.dir=$OUT/res > $OUT/res1.out 2>&1
+X=${EXTRA:-}
+python -m allibot optimizer.max_evaluations=6 seed=0 $X hydra.run.dir=$OUT/opt > $OUT/opt.out 2>&1
+python $C/tests/crash_runner.py $KILL 5 kill -- optimizer.max_evaluations=6 seed=0 $X hydra.run.dir=$OUT/res > $OUT/res1.out 2>&1
 python -m allibot resume=$OUT/res > $OUT/res2.out 2>&1
 python - "$OUT" <<'PY'
 import json,sys,pathlib

@@ -229,13 +229,17 @@ def test_a_trial_at_a_point_already_measured_says_which(tmp_path):
     assert (again.repeat_of, fresh.repeat_of, baseline_again.repeat_of) == (1, None, 0)
     from allibot.tracking.messages import repeated  # the end of the trial's terminal line
 
-    assert [repeated(t) for t in (again, fresh, baseline_again)] == [
+    assert [repeated(t, record.trials) for t in (again, fresh, baseline_again)] == [
         " (trial 1's point again)",
         "",
         " (the baseline again)",
     ]
     assert record.measured_index({"A_K": 29.98, "T": 3.0}, None) is None  # 0.02 > 15 / 1000
     assert record.measured_index({"A_K": 30.0, "T": 3.004}, None) is None  # 0.004 > 3 / 1000
+    for trial in (again, fresh):  # measured: trial 4 is the third evaluation (trial 2 was abandoned)
+        trial.measurement, trial.status = measured(trial.measurement.params), TrialStatus.COMPLETED
+    at_fresh = record.begin_trial(6, {"A_K": 25.0, "T": 4.0}, "GP", None)
+    assert at_fresh.repeat_of == 4 and repeated(at_fresh, record.trials) == " (trial 3's point again)"
     saved = to_json(result)["trials"]
     assert saved[2]["repeat_of"] == 1 and "repeat_of" not in saved[3]  # left out when null
     # With a context the slope is a coordinate too: the same gait at another slope is a new point.

@@ -72,7 +72,7 @@ class RunRecord:
 
     def used_budget(self) -> int:
         """Evaluations spent: completed and failed trials (abandoned ones are run again)."""
-        return sum(t.status in (TrialStatus.COMPLETED, TrialStatus.FAILED) for t in self.trials)
+        return sum(t.spent_evaluation for t in self.trials)
 
     def abandon_interrupted(self, reason: str) -> list[Trial]:
         """Turn trials left ``running`` by a crash into ``abandoned``; returns them."""

@@ -116,6 +116,11 @@ class Trial:
     # of the first trial there (0: the baseline); left out of the JSON otherwise.
     repeat_of: int | None = omitted_when_null()
 
+    @property
+    def spent_evaluation(self) -> bool:
+        """Completed or failed: the trial spent one of K_E (an abandoned one is run again)."""
+        return self.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)
+
 
 @dataclass(kw_only=True)
 class Baseline:

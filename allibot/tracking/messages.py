@@ -147,7 +147,7 @@ def measured(point: Point, entry: Entry, result: OptimizationResult, budget: int
         where = f" ({point.source})" if point.slope_deg is None else f"{at(point.slope_deg)} (context)"
         return f"confirmed {params}{where}: {with_sem(entry.measurement)}"
     failed = f" ({entry.status}: {entry.measurement.reason})" if entry.status == TrialStatus.FAILED else ""
-    failed += repeated(entry)
+    failed += repeated(entry, result.trials)
     best = result.best
     where = "" if result.context is None else at(result.header.slope_deg)
     weight = "" if point.prior_weight is None else f"; prior weight {point.prior_weight:.2f}"
@@ -157,11 +157,18 @@ def measured(point: Point, entry: Entry, result: OptimizationResult, budget: int
     )
 
 
-def repeated(trial: Trial) -> str:
-    """`` (trial 4's point again)``, `` (the baseline again)`` for a trial at a point already measured."""
+def repeated(trial: Trial, trials: list[Trial]) -> str:
+    """`` (trial 4's point again)``, `` (the baseline again)`` for a trial at a point already measured.
+
+    The earlier trial is named by the number its own line showed, the evaluations spent up to
+    it (``trials``: the run's), not by its index: after a resume an abandoned trial's index is
+    skipped, and the two differ."""
     if trial.repeat_of is None:
         return ""
-    return " (the baseline again)" if trial.repeat_of == 0 else f" (trial {trial.repeat_of}'s point again)"
+    if trial.repeat_of == 0:
+        return " (the baseline again)"
+    number = sum(t.spent_evaluation for t in trials if t.index <= trial.repeat_of)
+    return f" (trial {number}'s point again)"
 
 
 def started(result: OptimizationResult, plan: Plan) -> str:
