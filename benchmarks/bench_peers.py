@@ -65,7 +65,9 @@ stopped race goes on from its last finished run (the one it was in starts again)
 to allibot re-runs this project's methods only, and the peers' results are reused.
 
 Tasks: ``thesis3d`` (the default config: trot, rough floor 0 deg, A_K, A_B, T), ``gait5d``
-(``experiment=gait5d``: body_phase and phase_lag too), ``hartmann3``.
+(``experiment=gait5d``: body_phase and phase_lag too), ``gait5d_slip`` (the same on the
+slippery floor), ``gait5d_pybullet`` (the same on PyBullet, the noisier engine), ``swim``
+(``terrain=water gait=anguilliform``: A_B and T), ``hartmann3``.
 Methods: ``ei_plus`` (this project's default, ``run_optimize`` end to end with its confirmation
 off, the race measures its own; on hartmann3 its generation strategy through the Ax Client;
 ``--set optimizer=matlab`` races the thesis's settings exactly) and
@@ -318,6 +320,9 @@ class Task:
 TASKS = {
     "thesis3d": Task("thesis3d", []),
     "gait5d": Task("gait5d", ["experiment=gait5d"]),
+    "gait5d_slip": Task("gait5d_slip", ["experiment=gait5d", "terrain=slip"]),
+    "gait5d_pybullet": Task("gait5d_pybullet", ["experiment=gait5d", "backend=pybullet"]),
+    "swim": Task("swim", ["terrain=water", "gait=anguilliform"]),
     "hartmann3": Task("hartmann3", None),
 }
 
