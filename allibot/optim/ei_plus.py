@@ -161,15 +161,17 @@ class ExpectedImprovementPlus(Acquisition):
 
         fixed = kwargs.get("fixed_features")
         incumbent_at = at_fixed_features(self.X_observed, fixed)
+        observed = self.options.get("incumbent", "posterior_mean") == "observed"
+        best_here = None  # with a context, the observed incumbent is the best at this trial's slope
+        if n_observed and observed and fixed:
+            (data,) = self.surrogate.training_data
+            best_here = best_observed_at(data.X, data.Y, fixed)
 
         def choose(model: Model):
             extra = {}
-            observed = self.options.get("incumbent", "posterior_mean") == "observed"
-            if n_observed and observed and fixed:  # with a context: the best observed at this slope
-                (data,) = self.surrogate.training_data
-                best = best_observed_at(data.X, data.Y, fixed)
-                extra["best_f"] = best_posterior_mean(model, incumbent_at) if best is None else best
-            elif n_observed and not observed:
+            if best_here is not None:
+                extra["best_f"] = best_here
+            elif n_observed and (not observed or fixed):  # MATLAB's, or nothing measured at this slope
                 extra["best_f"] = best_posterior_mean(model, incumbent_at)
             per_second = None if cost is None else (lambda log_ei: PerSecond(log_ei, cost))
             with acquisition_on(self, model, wrap=per_second, **extra):

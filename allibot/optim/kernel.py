@@ -25,7 +25,7 @@ class KernelPriors:
     """The kernel's hyper-parameter priors: ``lengthscale`` (``LengthscalePrior``) and the
     rate of the signal variance's Gamma(2, rate) prior (its mode 1/rate on standardized speeds)."""
 
-    lengthscale: LengthscalePrior = LengthscalePrior.dimension_scaled
+    lengthscale: LengthscalePrior = OptimizerConfig.lengthscale_prior
     signal_variance_rate: float = OptimizerConfig.signal_variance_rate
 
     @classmethod

@@ -23,6 +23,7 @@ from allibot.core.errors import ConfigError
 from allibot.core.logs import adopt_library_loggers
 from allibot.record.results import (
     FAILED_SPEED_CM_S,
+    FINISHED,
     GP_GENERATOR,
     RESULT_FILE,
     OptimizationResult,
@@ -162,8 +163,7 @@ def _measured(result: OptimizationResult) -> list[tuple[PointSummary, str]]:
     points: list[tuple[PointSummary, str]] = []
     if result.baseline is not None:
         points.append((result.baseline.measurement, ""))
-    finished = (TrialStatus.COMPLETED, TrialStatus.FAILED)
-    points += [(t.measurement, t.generator) for t in result.trials if t.status in finished]
+    points += [(t.measurement, t.generator) for t in result.trials if t.status in FINISHED]
     if result.confirmation is not None and result.confirmation.status == TrialStatus.COMPLETED:
         points.append((result.confirmation.measurement, ""))
     return points

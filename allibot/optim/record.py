@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from allibot.record.results import (
+    FINISHED,
     RESULT_FILE,
     Baseline,
     Best,
@@ -72,7 +73,7 @@ class RunRecord:
 
     def used_budget(self) -> int:
         """Evaluations spent: completed and failed trials (abandoned ones are run again)."""
-        return sum(t.spent_evaluation for t in self.trials)
+        return sum(t.status in FINISHED for t in self.trials)
 
     def abandon_interrupted(self, reason: str) -> list[Trial]:
         """Turn trials left ``running`` by a crash into ``abandoned``; returns them."""
@@ -123,7 +124,7 @@ class RunRecord:
         measured = [(0, result.baseline, result.header.slope_deg)] if result.baseline is not None else []
         measured += [(t.index, t, t.slope_deg) for t in self.trials]
         for index, entry, slope in measured:
-            if entry.status not in (TrialStatus.COMPLETED, TrialStatus.FAILED) or not entry.measurement.runs:
+            if entry.status not in FINISHED or not entry.measurement.runs:
                 continue
             there = values(entry.measurement.params, slope if result.context is not None else None)
             if all(abs(here[n] - there[n]) <= SAME_POINT * (high - low) for n, (low, high) in ranges.items()):

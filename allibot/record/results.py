@@ -38,6 +38,10 @@ class TrialStatus(StrEnum):
     ABANDONED = "abandoned"  # interrupted (Ctrl-C, kill, error): never measured, replaced
 
 
+# A point with one of these statuses is finished: measured, and a trial so ended spent one of K_E.
+FINISHED = (TrialStatus.COMPLETED, TrialStatus.FAILED)
+
+
 class RunStatus(StrEnum):
     RUNNING = "running"
     COMPLETED = "completed"
@@ -115,11 +119,6 @@ class Trial:
     # A trial at a point already measured (docs/optimizer.md, "A point already measured"): the index
     # of the first trial there (0: the baseline); left out of the JSON otherwise.
     repeat_of: int | None = omitted_when_null()
-
-    @property
-    def spent_evaluation(self) -> bool:
-        """Completed or failed: the trial spent one of K_E (an abandoned one is run again)."""
-        return self.status in (TrialStatus.COMPLETED, TrialStatus.FAILED)
 
 
 @dataclass(kw_only=True)

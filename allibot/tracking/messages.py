@@ -13,6 +13,7 @@ from pathlib import Path
 from allibot.core.errors import describe
 from allibot.core.progress import format_params, format_speed
 from allibot.record.results import (
+    FINISHED,
     LOG_FILE,
     Best,
     ContextRecommendation,
@@ -167,7 +168,7 @@ def repeated(trial: Trial, trials: list[Trial]) -> str:
         return ""
     if trial.repeat_of == 0:
         return " (the baseline again)"
-    number = sum(t.spent_evaluation for t in trials if t.index <= trial.repeat_of)
+    number = sum(t.status in FINISHED for t in trials if t.index <= trial.repeat_of)
     return f" (trial {number}'s point again)"
 
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from allibot.config.compose import CONF_DIR
 from allibot.record.results import (
+    FINISHED,
     Baseline,
     Confirmation,
     OptimizationResult,
@@ -32,7 +33,6 @@ if TYPE_CHECKING:  # MLflow is imported where the tracker is made (allibot.optim
 
 ARTIFACT_SUFFIXES = (".json", ".yaml", ".png")  # the record, its config, the Ax experiment, the figures
 PARENT_STATUS = {RunStatus.COMPLETED: "FINISHED", RunStatus.INTERRUPTED: "KILLED", RunStatus.FAILED: "FAILED"}
-FINISHED = (TrialStatus.COMPLETED, TrialStatus.FAILED)
 
 
 def git_commit() -> str:
