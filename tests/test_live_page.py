@@ -1,18 +1,27 @@
 """The operator's live page (tracking.live=true), in real headless Chromium while an optimization runs on
-the emulated robot (a real pty, a real MJPEG stream, the markers found by OpenCV)."""
+the emulated robot (a real pty, a real MJPEG stream, the markers found by OpenCV), and in simulation
+(the robot rendered on each engine); its camera picture, and the page left up once the run has ended."""
 
 from __future__ import annotations
 
 import json
 import math
 import re
+import signal
+import subprocess
+import sys
 import time
 import urllib.error
 import urllib.request
 
+import cv2
+import numpy as np
 import pytest
 
-from tests.allibot_cli import assert_refused_in_one_line, read_record, start
+from allibot.emulator import camera
+from allibot.render.video import read_video
+from tests.allibot_cli import TINY, _env, assert_refused_in_one_line, python, read_record, start
+from tests.backend_factory import SIM_BACKENDS
 from tests.emulator_process import backend_overrides, emulator_process, truth
 from tests.servers import chromium, visible_text
 
@@ -26,6 +35,7 @@ RUN = [
     "task.timeout_s=40",
     "tracking.live=true",
     "tracking.live_port=0",
+    "tracking.live_linger_s=0",
 ]
 
 
@@ -47,6 +57,19 @@ def live_url(proc) -> str:
 
 def updates(dom: str) -> int:
     return int(re.search(r'data-updates="(\d+)"', dom).group(1))
+
+
+def pictures_shown(dom: str) -> int:
+    """The number of the camera picture the browser has loaded and shows (0: none)."""
+    return int(re.search(r'id="camera"[^>]*data-shown="(\d+)"', dom).group(1))
+
+
+def camera_picture(url: str) -> np.ndarray:
+    with urllib.request.urlopen(f"{url}camera.jpg", timeout=30) as reply:
+        assert reply.headers["Content-Type"] == "image/jpeg"
+        picture = cv2.imdecode(np.frombuffer(reply.read(), np.uint8), cv2.IMREAD_COLOR)
+    assert picture is not None
+    return picture
 
 
 def to_precision_3(value: float) -> str:
@@ -94,6 +117,7 @@ def test_the_live_page_shows_the_robot_run_and_follows_it(emulator, tmp_path, ca
             url, proc, lambda s: s["last_fault"] is not None and s["red"] is not None and len(s["path"]) > 1
         )
         second = chromium(url, tmp_path / "profile-2", tmp_path / "live-2.png", budget_ms=3000)
+        picture = camera_picture(url)
         with pytest.raises(urllib.error.HTTPError) as refused:  # nothing on it can change the run
             urllib.request.urlopen(urllib.request.Request(url, b"stop", method="POST"), timeout=30)
         assert refused.value.code == 501
@@ -122,7 +146,84 @@ def test_the_live_page_shows_the_robot_run_and_follows_it(emulator, tmp_path, ca
     assert any("red marker lost" in reason for reason in trial_2["retried_reasons"])
     assert updates(second) > updates(first)  # it follows the run as it proceeds
     assert visible_text(second) != visible_text(first)
+    # The camera: the browser shows the overhead camera's frames, a newer one at the second load.
+    assert 0 < pictures_shown(first) < pictures_shown(second), (pictures_shown(first), pictures_shown(second))
+    assert picture.shape == (camera.HEIGHT, camera.WIDTH, 3)  # the emulated camera's own frames
 
 
 def test_a_live_port_that_is_not_a_port_is_one_line(tmp_path):
     assert_refused_in_one_line(tmp_path, "tracking.live=true tracking.live_port=70000", "tracking.live_port")
+
+
+def with_video() -> dict[str, str]:
+    return {**_env(), "ALLIBOT_VIDEO": "1"}
+
+
+@pytest.mark.parametrize("engine", SIM_BACKENDS)
+def test_in_simulation_the_page_shows_the_robot_rendered_then_the_finished_run_and_its_video(tmp_path, engine):
+    """The page's camera draws the simulated robot, and leaves the run's speeds as they are without it;
+    once the run has ended the page stays up, says so, links the videos (MuJoCo's: PyBullet's
+    TinyRenderer makes them too, at twenty times the cost), and Ctrl-C ends it."""
+    video = engine == "mujoco"
+    run = [f"backend={engine}", *TINY, "tracking.live=true", "tracking.live_port=0"]
+    run += [f"tracking.video={str(video).lower()}", "tracking.live_linger_s=600"]
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "allibot",
+            *run,
+            "tracking.live_linger_s=600",
+            f"hydra.run.dir={tmp_path / 'live'}",
+        ],
+        cwd=tmp_path,
+        env=with_video(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = live_url(proc)
+        running = state_when(url, proc, lambda s: s["camera_frames"] > 0 and s["finished"] is None)
+        assert running["camera_failure"] is None
+        width, height = (480, 360) if engine == "mujoco" else (320, 240)
+        picture = camera_picture(url)
+        assert picture.shape == (height, width, 3) and picture.std() > 10  # a scene, not a blank
+        ended = state_when(url, proc, lambda s: s["finished"] == "finished")
+        dom = chromium(url, tmp_path / "profile", tmp_path / "finished.png", budget_ms=3000)
+        videos = ["best.mp4", "baseline.mp4"] if video else []
+        assert ended["videos"] == videos
+        for name in videos:
+            with urllib.request.urlopen(f"{url}video/{name}", timeout=30) as reply:
+                assert reply.read() == (tmp_path / "live" / name).read_bytes()
+        _, frames = read_video(tmp_path / "live" / "best.mp4") if video else (None, [])
+        assert all(frame.shape == (480, 640, 3) for frame in frames)
+        proc.send_signal(signal.SIGINT)  # Ctrl-C: the operator is done with the page
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr
+    assert re.search(
+        r"live page: the run finished; still served at http://\S+ for 600 s \(Ctrl-C ends it\)", stderr
+    )
+    text = visible_text(dom)
+    assert "(run finished)" in text, text
+    links = re.findall(r'<a href="/video/([^"]+)">', dom.split("<script")[0])
+    assert links == videos, text
+    assert ended["camera_frames"] > 1  # pictures were taken as the run went on
+    assert pictures_shown(dom) == ended["camera_frames"]  # the page shows the last of them
+    # The pictures changed nothing: the same optimization without the page measures the same speeds.
+    out = python("-m", "allibot", f"backend={engine}", *TINY, f"hydra.run.dir={tmp_path / 'plain'}", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+
+    def speeds(record: dict) -> list:
+        points = [record["baseline"], *record["trials"], record["confirmation"]]
+        return [(p["speeds_cm_s"], p["travel_times_s"]) for p in points]
+
+    assert speeds(read_record(tmp_path / "live")) == speeds(read_record(tmp_path / "plain"))
+
+
+def test_the_live_camera_and_linger_keys_are_checked_in_one_line(tmp_path):
+    assert_refused_in_one_line(tmp_path, "tracking.live_camera_fps=-1", "tracking.live_camera_fps")
+    assert_refused_in_one_line(tmp_path, "tracking.live_linger_s=nan", "tracking.live_linger_s")

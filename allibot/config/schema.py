@@ -230,6 +230,8 @@ class TrackingConfig:
     experiment: str = "allibot"
     live: bool = False  # serve the operator's live page on 127.0.0.1 during an optimization
     live_port: int = 8765  # its port; 0 takes a free one (the run prints the page's address)
+    live_camera_fps: float = 5.0  # the page's camera pictures a second of wall time, at most; 0: none
+    live_linger_s: float = 60.0  # the page stays up this long after the run ends (Ctrl-C ends it sooner)
     # Videos of the recommended gait and the baseline beside result.json (docs/results.md, "Videos")
     video: bool = True
 

@@ -307,6 +307,12 @@ def _validate_tracking(tracking: DictConfig) -> None:
     )
     port = int(tracking.live_port)
     _require(0 <= port <= 65535, f"tracking.live_port: {port} is not a port; allowed: 0 (a free one) to 65535")
+    fps, linger = float(tracking.live_camera_fps), float(tracking.live_linger_s)
+    _require(
+        math.isfinite(fps) and fps >= 0,
+        f"tracking.live_camera_fps: {fps:g}; allowed: 0 (no camera picture) or more pictures a second",
+    )
+    _require(math.isfinite(linger) and linger >= 0, f"tracking.live_linger_s: {linger:g}; allowed: 0 s or more")
 
 
 def _password(uri: str) -> str | None:

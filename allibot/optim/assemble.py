@@ -29,6 +29,7 @@ from allibot.record.results import CONFIG_FILE, ContextResult, Prior
 from allibot.tracking.events import Listeners, RunListener
 from allibot.tracking.lines import ProgressLines
 from allibot.tracking.live import LiveView
+from allibot.tracking.live_camera import LiveCamera
 from allibot.tracking.messages import Plan
 from allibot.tracking.mirror import RecordMirror
 from allibot.tracking.mlflow_runs import MlflowRuns
@@ -37,6 +38,7 @@ from allibot.tracking.store import check_server, resolve_uri
 from allibot.tracking.trajectories import TrajectoryFiles
 
 if TYPE_CHECKING:  # Ax, torch and MLflow are imported once the first line is out (``assemble``)
+    from allibot.env.experiment import Experiment
     from allibot.optim.ax_loop import AxLoop
 
 
@@ -57,6 +59,7 @@ class Parts:
     settings: Settings
     resumed: bool
     videos: Videos  # made after the run's summary line
+    live: LiveView | None  # the live page (tracking.live): it lingers after the videos
 
 
 def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str | None) -> Parts:
@@ -76,7 +79,7 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
     budget = cfg.optimizer.max_evaluations
     task = task_from(cfg.task)
     goal, radius = (float(task.goal_xy[0]), float(task.goal_xy[1])), cfg.task.acceptance_radius_m
-    live = LiveView(goal, radius, cfg.tracking.live_port, budget) if cfg.tracking.live else None
+    live = LiveView(goal, radius, cfg.tracking, budget, run_dir) if cfg.tracking.live else None
     if cfg.optimizer.prior is not None and not resumed:
         cfg.optimizer.prior = absolute_sources(cfg.optimizer.prior)  # found again on resume, from anywhere
     prior = prior_of(cfg.optimizer, cfg.gait, cfg.tracking.uri)
@@ -95,6 +98,8 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
     from allibot.env.experiment import Experiment  # the engines' modules
 
     experiment = Experiment.of(cfg)
+    if live is not None and cfg.tracking.live_camera_fps > 0:
+        watch_camera(live, cfg, experiment)
     # In this order: the files before MLflow, whose parent run carries them; the lines last.
     subscribers: list[RunListener] = [
         TrajectoryFiles(run_dir),
@@ -114,7 +119,18 @@ def assemble(cfg: AllibotConfig, run_dir: Path, progress: Progress, sweep: str |
         listeners,
     )
     videos = Videos(cfg, run_dir, progress, mlflow.log_artifacts)
-    return Parts(record, ax, measurer, listeners, interrupts, settings, resumed, videos)
+    return Parts(record, ax, measurer, listeners, interrupts, settings, resumed, videos, live)
+
+
+def watch_camera(live: LiveView, cfg: AllibotConfig, experiment: Experiment) -> None:
+    """The live page's camera on ``experiment``'s engine: the robot's camera, or the simulated robot
+    rendered on the course; none for a backend with neither."""
+    from allibot.render.live_pictures import pictures_of
+    from allibot.render.recording import scene_of
+
+    source = pictures_of(experiment.backend, scene_of(cfg, experiment))
+    if source is not None:
+        live.watch(LiveCamera(source, cfg.tracking.live_camera_fps), cfg.slope)
 
 
 def mlflow_runs(

@@ -276,8 +276,22 @@ def recommended_point(result: OptimizationResult) -> tuple[str, dict[str, float]
 def run_optimize(
     cfg: AllibotConfig, run_dir: Path, sweep: str | None = None, progress: Progress | None = None
 ) -> OptimizationResult:
-    """The optimization, then its videos (``tracking.video``), made after its summary line."""
-    parts = assemble(cfg, run_dir, progress or Progress(), sweep)
-    result = Optimization(parts).run()
-    parts.videos.make(result)
+    """The optimization, then its videos (``tracking.video``), made after its summary line; the live
+    page (``tracking.live``) then stays up ``tracking.live_linger_s`` more, unless Ctrl-C ended the run."""
+    progress = progress or Progress()
+    parts = assemble(cfg, run_dir, progress, sweep)
+    live = parts.live
+    try:
+        result = Optimization(parts).run()
+        parts.videos.make(result)
+    except SystemExit as stop:
+        if live is not None and stop.code == EXIT_FAILED:
+            live.linger("failed", progress)
+        raise
+    else:
+        if live is not None:
+            live.linger("finished", progress)
+    finally:
+        if live is not None:
+            live.shutdown()
     return result

@@ -16,9 +16,14 @@ from allibot.config.schema import AllibotConfig
 from allibot.core.errors import EXIT_INTERRUPTED, append_traceback, describe
 from allibot.core.progress import Progress, format_speed
 from allibot.optim.settings import CONFIRMATION_POINT
-from allibot.record.results import LOG_FILE, OptimizationResult, PointSummary, TrialStatus
-
-BEST_VIDEO, BASELINE_VIDEO = "best.mp4", "baseline.mp4"
+from allibot.record.results import (
+    BASELINE_VIDEO,
+    BEST_VIDEO,
+    LOG_FILE,
+    OptimizationResult,
+    PointSummary,
+    TrialStatus,
+)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ SOBOL_GENERATOR, GP_GENERATOR = "Sobol", "GP"
 FAILED_SPEED_CM_S = 0.0  # what the GP is told of a GP point whose runs kept failing
 CONFIG_FILE = "config.yaml"  # the run's own resolved config, what resume runs with
 LOG_FILE = "allibot.log"  # the run's log: tracebacks and library chatter, beside the record
+BEST_VIDEO, BASELINE_VIDEO = "best.mp4", "baseline.mp4"  # the recommended gait's and the baseline's videos
 MULTIRUN_FILE = "multirun.yaml"  # Hydra writes the sweep's own config there, atop a sweep directory
 
 

@@ -21,10 +21,15 @@ class MujocoRenderer:
     """``frame(pose)``: the backend's current state from ``pose``, an (height, width, 3) uint8 picture.
 
     **Arguments**: ``backend`` a ``MujocoBackend`` (its ``model`` and ``data`` are read, never
-    written), ``scene`` the course, ``width`` and ``height`` in pixels. ``close()`` frees the context."""
+    written), ``scene`` the course, ``width`` and ``height`` in pixels; ``data`` a copy of the
+    backend's state to draw instead of its own (``data`` may be replaced between frames). The GL
+    context is current on the thread that made the renderer: it draws there. ``close()`` frees it."""
 
-    def __init__(self, backend: MujocoBackend, scene: Scene, width: int, height: int) -> None:
-        self.model, self.data, self.width, self.height = backend.model, backend.data, width, height
+    def __init__(
+        self, backend: MujocoBackend, scene: Scene, width: int, height: int, data: mujoco.MjData | None = None
+    ) -> None:
+        self.model, self.width, self.height = backend.model, width, height
+        self.data = backend.data if data is None else data
         # Visual settings of the model, which physics never reads: the offscreen buffer's size, no
         # multisampling (on a CPU's llvmpipe it costs four times the rest of a frame), a brighter headlight.
         visual = self.model.vis

@@ -11,7 +11,7 @@ import os
 import subprocess
 from pathlib import Path
 
-from allibot.record.results import Header
+from allibot.record.results import BEST_VIDEO, Header
 
 CLIP_DIR = "clips"  # beside report.md
 CLIP_SECONDS, CLIP_FPS, CLIP_WIDTH = 8, 10, 320
@@ -46,8 +46,6 @@ def best_video(source: str, backend: str, scratch: Path, uri: str | None = None)
     """The ``best.mp4`` of the run at ``source``: the file in its run folder, or, with ``uri`` (``source``
     is then an MLflow run id), its run's artifact downloaded into ``scratch``; else the reason there is
     none, as a phrase."""
-    from allibot.optim.videos import BEST_VIDEO
-
     if backend == "robot":
         return "the robot has no renderer"
     if uri is None:

@@ -197,6 +197,10 @@ def live_page(url: str) -> str:
     return f"live page: {url} (on this machine only)"
 
 
+def live_page_lingers(url: str, how: str, seconds: float) -> str:
+    return f"live page: the run {how}; still served at {url} for {seconds:g} s (Ctrl-C ends it)"
+
+
 def not_in_store(previous: str | None, uri: str, run_id: str | None) -> str:
     return f"MLflow run {previous} is not in {uri}: tracking the record as run {run_id}"
 
