@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
+from allibot.core import clock
 from allibot.core.clock import ClockFile, SharedClock
 
 
@@ -38,3 +40,34 @@ def test_every_wait_beats_whether_or_not_the_host_got_further_and_a_new_host_bea
     assert emulator.host_time() == 5.0 and emulator.host_beats() == 3
     SharedClock(tmp_path / "clock").caught_up(0.1)  # the next host on this emulator
     assert emulator.host_beats() == 4
+
+
+def test_threads_that_wait_at_once_never_move_the_host_time_or_the_beat_back(tmp_path, monkeypatch):
+    """The host's link and camera threads share one clock. What the emulator reads of the host's time
+    and heartbeat only ever grows, whichever thread writes: each write to the file is made slow here,
+    so that unguarded threads would land an older value after a newer one."""
+    ClockFile(tmp_path / "clock")  # the emulator's end makes the file
+    host = SharedClock(tmp_path / "clock")
+    pack_into, landed = clock.struct.pack_into, {clock.HOST_SLOT: [], clock.BEAT_SLOT: []}
+
+    def slow_pack_into(fmt, buffer, offset, value):
+        time.sleep(0.001)
+        pack_into(fmt, buffer, offset, value)
+        landed[offset].append(value)
+
+    monkeypatch.setattr(clock.struct, "pack_into", slow_pack_into)
+    threads, calls = 4, 25
+
+    def report(k: int) -> None:
+        for n in range(calls):
+            host.caught_up((n * threads + k) / 1e3)
+
+    workers = [threading.Thread(target=report, args=(k,)) for k in range(threads)]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join()
+    monkeypatch.undo()
+    beats, host_us = landed[clock.BEAT_SLOT], landed[clock.HOST_SLOT]
+    assert beats == sorted(beats) and beats[-1] == threads * calls
+    assert host_us == sorted(host_us) and host_us[-1] == (calls * threads - 1) * 1000

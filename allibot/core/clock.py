@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import mmap
 import struct
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -81,17 +82,20 @@ class SharedClock(WallClock):
             ) from None
         self._caught_up = NOT_ATTACHED
         self._beats = read_slot(self._map, BEAT_SLOT)  # go on from an earlier host's count: any change is news
+        self._lock = threading.Lock()  # the link's and the camera's threads both wait on this clock
 
     def now(self) -> float:
         return read_slot(self._map, SIM_SLOT) / 1e6
 
     def caught_up(self, t: float) -> None:
+        """Thread-safe: of several threads' reports the furthest is kept, and every one beats."""
         us = round(t * 1e6)
-        if us > self._caught_up:  # the host's threads each report: keep the furthest
-            self._caught_up = us
-            struct.pack_into("<q", self._map, HOST_SLOT, us)
-        self._beats += 1  # every wait, whether or not it got further: this host is alive
-        struct.pack_into("<q", self._map, BEAT_SLOT, self._beats)
+        with self._lock:
+            if us > self._caught_up:  # the host's threads each report: keep the furthest
+                self._caught_up = us
+                struct.pack_into("<q", self._map, HOST_SLOT, us)
+            self._beats += 1  # every wait, whether or not it got further: this host is alive
+            struct.pack_into("<q", self._map, BEAT_SLOT, self._beats)
 
 
 def read_slot(shared: mmap.mmap, slot: int) -> int:
