@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import html
+import json
 import os
 import pwd
 import re
+import select
 import shutil
 import signal
 import socket
@@ -23,6 +25,7 @@ import time
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from tests.emulator_process import emulator_process
 
@@ -214,6 +217,140 @@ def chromium(url: str, profile: Path, screenshot: Path, budget_ms: int = 20_000)
     page = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert page.returncode == 0 and screenshot.exists(), page.stderr[-2000:]
     return page.stdout
+
+
+class Browser:
+    """Debian's headless Chromium driven as a person uses it: open a URL, click what is on screen, read
+    the page. Spoken to over the DevTools protocol on a pipe (``--remote-debugging-pipe``): no port, no
+    library.
+
+    ``profile`` is its ``--user-data-dir``: a new folder is a new user's browser (empty local storage);
+    the same folder again is that user's browser again (``close`` leaves its storage written). Every
+    wait polls the page for up to ``START_TIMEOUT_S``: a loaded machine makes it slower, not red."""
+
+    def __init__(self, profile: Path, log: Path) -> None:
+        self.profile, self.log = profile, log
+        self.proc: subprocess.Popen | None = None
+        self._session: str | None = None
+        self._last_id = 0
+        self._unread = b""
+
+    def __enter__(self) -> Browser:
+        browser = shutil.which("chromium")
+        assert browser, "Debian's chromium is not installed (.ci/run installs it)"
+        args = [browser, *CHROMIUM_FLAGS, f"--user-data-dir={self.profile}", "--remote-debugging-pipe"]
+        args += ["--window-size=1600,1000", "about:blank"]
+        # Chromium reads the protocol on fd 3 and writes it on fd 4: the shell puts our pipes there.
+        shell = 'exec "$@" 3<&0 4>&1 </dev/null >/dev/null'
+        with open(self.log, "a") as log:
+            self.proc = subprocess.Popen(
+                ["sh", "-c", shell, "sh", *args],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=log,
+                start_new_session=True,
+            )
+        target = self._call("Target.createTarget", url="about:blank")["targetId"]
+        self._session = self._call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Quit as a person closes the browser (its local storage written to the profile)."""
+        if self.proc is None:
+            return
+        with contextlib.suppress(OSError, RuntimeError, TimeoutError, subprocess.TimeoutExpired):
+            self._call("Browser.close", in_page=False)  # its reply may be lost as it exits
+            self.proc.wait(timeout=START_TIMEOUT_S)
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(timeout=60)
+        for pipe in (self.proc.stdin, self.proc.stdout):
+            if pipe is not None:
+                pipe.close()
+        self.proc = None
+
+    def open(self, url: str) -> None:
+        """Start loading ``url``, as typed in the address bar; ``wait_for`` what it should show."""
+        self._call("Page.navigate", url=url)
+
+    def evaluate(self, expression: str) -> Any:
+        """The value of a JavaScript expression in the page."""
+        reply = self._call("Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True)
+        if "exceptionDetails" in reply:
+            raise RuntimeError(f"{expression}: {reply['exceptionDetails'].get('text')}")
+        return reply["result"].get("value")
+
+    def text(self) -> str:
+        """The page's text as a person reads it."""
+        return self.evaluate("document.body ? document.body.innerText : ''") or ""
+
+    def wait_for(self, expression: str, what: str) -> Any:
+        """The first truthy value of ``expression``, polled; fails naming ``what``, the page's text and the
+        last error. A page still loading (no document to ask yet) counts as not yet."""
+        deadline = time.monotonic() + START_TIMEOUT_S
+        error = ""
+        while time.monotonic() < deadline:
+            try:
+                if value := self.evaluate(expression):
+                    return value
+            except RuntimeError as exc:  # the document went away mid-navigation
+                error = f" (last error: {exc})"
+            time.sleep(0.25)
+        raise AssertionError(f"never {what} in {START_TIMEOUT_S:.0f} s{error}; the page: {self.text()[-2000:]}")
+
+    def click(self, selector: str, text: str | None = None) -> None:
+        """A mouse click at the centre of the first element matching the CSS ``selector`` (and reading
+        ``text``, if given), once it is on screen: what a person's click there reaches, not a script's
+        ``element.click()``."""
+        find = (
+            f"[...document.querySelectorAll({json.dumps(selector)})]"
+            f".find(e => {json.dumps(text)} === null || e.innerText.trim() === {json.dumps(text)})"
+        )
+        shown = selector if text is None else f"{selector} reading {text!r}"
+        # Found and measured in one step: a page still rendering may replace the element between two.
+        x, y = self.wait_for(
+            f"(() => {{ const e = {find}; if (!e) return null; e.scrollIntoView({{block: 'center'}});"
+            " const r = e.getBoundingClientRect();"
+            " return r.width && r.height ? [r.x + r.width / 2, r.y + r.height / 2] : null; })()",
+            f"shown: {shown}",
+        )
+        for kind in ("mousePressed", "mouseReleased"):
+            self._call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
+
+    def _call(self, method: str, in_page: bool = True, **params: Any) -> dict:
+        """One protocol command to the page (once attached) or, ``in_page`` False, the browser; its result."""
+        assert self.proc is not None and self.proc.stdin is not None
+        self._last_id += 1
+        message: dict[str, Any] = {"id": self._last_id, "method": method, "params": params}
+        if in_page and self._session is not None:
+            message["sessionId"] = self._session
+        self.proc.stdin.write(json.dumps(message).encode() + b"\0")
+        self.proc.stdin.flush()
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while True:
+            reply = self._read(deadline)
+            if reply.get("id") == self._last_id:  # not an event, nor an earlier command's reply
+                if "error" in reply:
+                    raise RuntimeError(f"{method}: {reply['error'].get('message')}")
+                return reply["result"]
+
+    def _read(self, deadline: float) -> dict:
+        """The next message from Chromium (each ends with a NUL byte)."""
+        assert self.proc is not None and self.proc.stdout is not None
+        while b"\0" not in self._unread:
+            wait = deadline - time.monotonic()
+            if wait <= 0:
+                raise TimeoutError(f"chromium did not answer in {START_TIMEOUT_S:.0f} s")
+            if select.select([self.proc.stdout], [], [], wait)[0]:
+                chunk = os.read(self.proc.stdout.fileno(), 1 << 16)
+                if not chunk:
+                    raise RuntimeError(f"chromium exited:\n{self.log.read_text()[-3000:]}")
+                self._unread += chunk
+        message, _, self._unread = self._unread.partition(b"\0")
+        return json.loads(message)
 
 
 @contextlib.contextmanager
