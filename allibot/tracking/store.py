@@ -2,7 +2,8 @@
 
 Parallel writers on one sqlite file can meet "database is locked": every write goes
 through ``with_retry``, and the store is created before a sweep's jobs start. The
-experiment is a classic model-development one (MLflow 3 opens a GenAI one on traces).
+experiment is tagged a model-development one; what opens MLflow's UI on its runs is the link's
+``workflowType`` (docs/tracking.md, "Landing on the runs").
 """
 
 from __future__ import annotations
@@ -26,10 +27,12 @@ from allibot.core.errors import TrackingError
 T = TypeVar("T")
 STORE_DIR = Path("outputs")
 RETRIES = 8
-# MLflow 3 reads this experiment tag to choose the UI's layout: runs and metrics, not GenAI traces.
+# The experiment's kind, the tag MLflow's UI writes for one. MLflow 3.18's UI does not read
+# it to choose its layout (upstream's mlflow/mlflow issue 24498); it says what the experiment is.
 EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
 EXPERIMENT_KIND = "custom_model_development"
-# The runs page in the model-training layout, ranked by trial speed (URL state the MLflow 3 UI reads).
+# The runs page, ranked by trial speed. ``workflowType`` is the one thing MLflow 3.18's UI takes its layout
+# from before the browser's stored toggle, whose default is GenAI onboarding (docs/tracking.md).
 RUNS_PAGE = "#/experiments/{id}/runs?workflowType=machine_learning&orderByKey=metrics.%60mean_speed_cm_s%60"
 UI_URL = "http://127.0.0.1:5000"  # where ``mlflow ui`` serves by default
 
