@@ -1,6 +1,7 @@
 """Where MLflow's UI lands a new user, in real headless Chromium with an empty profile (no local storage):
-on the runs by the link allibot prints; on GenAI onboarding by MLflow's own home page, which is
-upstream's (docs/tracking.md, "Landing on the runs", says each of these and why).
+on GenAI onboarding by MLflow's own home page, which is upstream's, unless Model training was clicked
+there once (docs/tracking.md, "Landing on the runs", says each of these and why). That the link allibot
+prints lands on the runs is tests/test_tracking_ui.py's.
 
 A test here that fails on another MLflow than 3.18 may mean MLflow now does better: the section is then
 to be rewritten, not the test loosened."""
@@ -8,7 +9,6 @@ to be rewritten, not the test loosened."""
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,11 +16,10 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-from allibot.tracking.store import EXPERIMENT_KIND, EXPERIMENT_KIND_TAG, UI_URL
+from allibot.tracking.store import EXPERIMENT_KIND, EXPERIMENT_KIND_TAG
 from tests.allibot_cli import TINY, allibot, read_record
 from tests.servers import Browser, MlflowServer
 
-PRINTED_LINK = re.compile(r"runs page (\S+)")  # the end of an optimization's summary line
 ONBOARDING = "Send your first trace"  # MLflow's GenAI overview of an experiment without traces
 STORED_WORKFLOW = "localStorage.getItem('mlflow.workflowType_v1')"  # the sidebar toggle's choice, as JSON
 
@@ -30,10 +29,8 @@ class Landing:
     """A store made by a default optimization, and ``mlflow ui`` on it."""
 
     ui: MlflowServer
-    link: str  # what the optimization printed, on this UI's port instead of 5000
     experiment_id: str
     parent_run: str  # the optimization's run name
-    fastest_trial: str  # its fastest trial's run name, with its speed
 
 
 @pytest.fixture(scope="module")
@@ -41,20 +38,14 @@ def landing(tmp_path_factory) -> Iterator[Landing]:
     folder = tmp_path_factory.mktemp("landing")
     out = allibot(*TINY, f"hydra.run.dir={folder / 'run'}", cwd=folder)
     assert out.returncode == 0, out.stderr
-    printed = PRINTED_LINK.findall(out.stderr)
-    assert len(printed) == 1 and printed[0].startswith(f"{UI_URL}/#/experiments/"), out.stderr
     record = read_record(folder / "run")
     client = MlflowClient(tracking_uri=f"sqlite:///{folder / 'outputs' / 'mlflow.db'}")
     parent = client.get_run(record["mlflow_run_id"])
-    fastest = max(record["trials"], key=lambda trial: trial["mean_speed_cm_s"] or 0.0)
-    trial = client.get_run(fastest["mlflow_run_id"]).info.run_name
     ui = MlflowServer(
         "sqlite:///outputs/mlflow.db", Path("outputs/mlartifacts"), folder / "mlflow-ui.log", folder, "ui"
     )
     with ui:
-        yield Landing(
-            ui, printed[0].replace(UI_URL, ui.url), parent.info.experiment_id, parent.info.run_name, trial
-        )
+        yield Landing(ui, parent.info.experiment_id, parent.info.run_name)
 
 
 def open_home_page(browser: Browser, landing: Landing) -> str:
@@ -73,15 +64,6 @@ def wait_for_runs_table(browser: Browser, *runs: str) -> str:
     return browser.text()
 
 
-def test_the_printed_link_lands_a_new_browser_on_the_runs_table(landing, tmp_path):
-    with Browser(tmp_path / "profile", tmp_path / "chromium.log") as browser:
-        browser.open(landing.link)
-        # Ranked by speed, the trials are rows of their own (sorted by time, they fold under their parent).
-        text = wait_for_runs_table(browser, landing.parent_run, landing.fastest_trial)
-        assert ONBOARDING not in text
-        assert "workflowType=machine_learning" in browser.evaluate("location.hash")
-
-
 def test_the_home_page_link_lands_a_new_browser_on_genai_onboarding_whatever_the_experiment_tag(landing, tmp_path):
     """Upstream's (mlflow/mlflow issue 24498): 3.18 does not read the tag allibot sets to choose the layout."""
     experiment = MlflowClient(tracking_uri=landing.ui.url).get_experiment(landing.experiment_id)
@@ -90,18 +72,6 @@ def test_the_home_page_link_lands_a_new_browser_on_genai_onboarding_whatever_the
         browser.click(open_home_page(browser, landing))
         browser.wait_for(f"document.body.innerText.includes({json.dumps(ONBOARDING)})", "GenAI onboarding")
         assert browser.evaluate("document.title").startswith("Overview - ")
-
-
-def test_model_training_clicked_on_a_page_the_printed_link_opened_is_not_kept(landing, tmp_path):
-    """There the toggle already shows Model training (the URL's choice): a click changes nothing, stores
-    nothing, and MLflow's home page link still opens on GenAI onboarding."""
-    with Browser(tmp_path / "profile", tmp_path / "chromium.log") as browser:
-        browser.open(landing.link)
-        wait_for_runs_table(browser, landing.parent_run)
-        browser.click("[role=button]", "Model training")
-        browser.click(open_home_page(browser, landing))
-        browser.wait_for(f"document.body.innerText.includes({json.dumps(ONBOARDING)})", "GenAI onboarding")
-        assert browser.evaluate(STORED_WORKFLOW) is None
 
 
 def test_model_training_clicked_once_on_the_home_page_is_kept_and_its_link_then_lands_on_the_runs(
