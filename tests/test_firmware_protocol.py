@@ -23,7 +23,7 @@ def replies_to(sketch: Path, stream: bytes) -> list[Message]:
 
 
 GAIT = {n: 1.5 for n in GAIT_FIELDS}
-VERSION = (Type.VERSION, (2, 2, 12))  # protocol 2, firmware 2, 12 joints (allibot.ino)
+VERSION = (Type.VERSION, (3, 3, 12))  # protocol 3, firmware 3, 12 joints (allibot.ino)
 
 
 def test_firmware_acks_every_host_message_and_counts_garbage(sketch):
@@ -62,3 +62,23 @@ def test_firmware_refuses_a_frame_of_the_old_protocol_with_a_bad_version_nack(sk
     replies = replies_to(sketch, b"".join(m.encode() for m in old))
     assert (replies[0].type, replies[0].values) == (Type.NACK, (int(Type.SET_GAIT), 9, int(Nack.BAD_VERSION)))
     assert (replies[1].type, replies[1].seq, replies[1].values) == (VERSION[0], 10, VERSION[1])  # HELLO: answered
+
+
+def test_firmware_refuses_another_sessions_frames_while_its_host_is_alive(sketch):
+    """millis() stays at 0 in the harness: the first session's host never falls silent."""
+    first, second = 0x0BADCAFE, 0x5EC0DD
+    sent = [
+        Message(Type.HELLO, 1, session=first),
+        Message(Type.HELLO, 2, session=second),  # another host: in use
+        Message(Type.START, 3, session=second),  # nor does it drive the robot without a HELLO
+        Message(Type.START, 4, session=first),
+        Message(Type.HELLO, 5, session=first),  # the same host again (a resent HELLO): answered
+    ]
+    replies = replies_to(sketch, b"".join(m.encode() for m in sent))[:-1]
+    assert [(r.type, r.seq, r.values) for r in replies] == [
+        (VERSION[0], 1, VERSION[1]),
+        (Type.NACK, 2, (int(Type.HELLO), 2, int(Nack.IN_USE))),
+        (Type.NACK, 3, (int(Type.START), 3, int(Nack.IN_USE))),
+        (Type.ACK, 4, (int(Type.START), 4)),
+        (VERSION[0], 5, VERSION[1]),
+    ]

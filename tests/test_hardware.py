@@ -30,7 +30,7 @@ from allibot.core.clock import SharedClock
 from allibot.core.interfaces import Observation
 from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
-from allibot.hardware.protocol import Decoder, Message, Nack, Type
+from allibot.hardware.protocol import VERSION, Decoder, Message, Nack, Type
 from allibot.robot.geometry import build_geometry
 from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start, succeed
 from tests.emulator_process import backend_overrides, emulator_process, truth
@@ -289,7 +289,8 @@ def test_the_robot_refuses_a_frame_of_the_old_protocol_with_a_nack_and_says_so(e
             nacks = [m for m in decoder.feed(port.read(256)) if m.type is Type.NACK]
     assert nacks and nacks[0].values == (int(Type.SET_GAIT), 77, int(Nack.BAD_VERSION))
     assert (
-        "allibot.emulator: refused SET_GAIT of protocol 1: the robot speaks 2" in Path(emulator["log"]).read_text()
+        f"allibot.emulator: refused SET_GAIT of protocol 1: the robot speaks {VERSION}"
+        in Path(emulator["log"]).read_text()
     )
 
 
@@ -321,8 +322,8 @@ def test_a_robot_of_the_old_protocol_is_refused_in_one_line(tmp_path):
         stop.set()
     assert out.returncode == 2
     assert out.stderr.strip().splitlines() == [
-        f"allibot: error: backend.port: the robot on {port} speaks protocol 1, this host 2: flash the firmware"
-        " of this release (README, On the real robot)"
+        f"allibot: error: backend.port: the robot on {port} speaks protocol 1, this host {VERSION}: flash the"
+        " firmware of this release (README, On the real robot)"
     ]
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import random
 
 import pytest
+from cobs import cobs
 
 from allibot.hardware.protocol import (
     BODIES,
@@ -14,6 +15,7 @@ from allibot.hardware.protocol import (
     Gait,
     Message,
     Type,
+    from_host,
     gait_params,
     set_gait,
 )
@@ -32,7 +34,8 @@ def sample(kind: Type) -> Message:
                 "f": float(rng.randint(-1000, 1000)) / 8,
             }[code]
         )
-    return Message(kind, rng.randrange(256), tuple(values))
+    session = rng.randrange(2**32) if from_host(kind) else 0  # only a host's frame names its session
+    return Message(kind, rng.randrange(256), tuple(values), session=session)
 
 
 @pytest.mark.parametrize("kind", list(Type))
@@ -41,6 +44,13 @@ def test_every_message_round_trips(kind):
     frame = message.encode()
     assert frame.endswith(b"\x00") and b"\x00" not in frame[:-1]
     assert Decoder().feed(frame) == [message]
+
+
+def test_a_host_frame_names_its_session_after_the_seq_and_a_robot_frame_does_not():
+    hello = Message(Type.HELLO, 7, session=0x12345678).encode()
+    ack = Message(Type.ACK, 7, (int(Type.HELLO), 7)).encode()
+    assert cobs.decode(hello[:-1])[:7] == bytes([VERSION, Type.HELLO, 7, 0x78, 0x56, 0x34, 0x12])
+    assert cobs.decode(ack[:-1])[:5] == bytes([VERSION, Type.ACK, 7, Type.HELLO, 7])
 
 
 def test_gait_parameters_round_trip():

@@ -18,6 +18,7 @@ from allibot.emulator.firmware import AvrFirmware, Firmware, MirrorFirmware
 from allibot.emulator.robot import EmulatedRobot
 from allibot.hardware.avr_session import AvrSession
 from allibot.hardware.firmware_build import FIRMWARE, ToolMissing, build
+from allibot.hardware.protocol import WATCHDOG_S
 from allibot.robot.geometry import RobotGeometry
 
 TOOL = "allibot.emulator"
@@ -47,7 +48,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--port", type=int, default=0, help="camera HTTP port on 127.0.0.1 (0: any free one)")
     parser.add_argument("--noise", type=float, default=3.0, help="camera pixel noise (std, 0-255)")
     parser.add_argument(
-        "--watchdog", type=float, default=0.5, help="mirror only: s without a frame before the safe pose"
+        "--watchdog",
+        type=float,
+        default=WATCHDOG_S,
+        help="mirror only: s without a frame from its host before the safe pose, and the robot is free",
     )
     parser.add_argument("--goal", type=float, default=1.0, help="goal distance (m), for the ground truth")
     parser.add_argument("--radius", type=float, default=0.05, help="acceptance radius (m), for the ground truth")

@@ -3,8 +3,9 @@
 ``MirrorFirmware`` is allibot.ino's logic in Python, for machines without the AVR
 toolchain: it speaks the protocol, runs the gait on board with the PD steering the host
 sent (the Python gaits and guidance, which the parity tests hold equal to the
-firmware's), enforces the joint limits and goes to the safe pose when its watchdog
-fires. ``AvrFirmware`` is the built ``allibot.elf`` itself on a simulated ATmega328P
+firmware's), enforces the joint limits, goes to the safe pose when its watchdog fires,
+and refuses another host's frames while its session's host is alive. ``AvrFirmware`` is
+the built ``allibot.elf`` itself on a simulated ATmega328P
 (``allibot.hardware.avr_session``): the host's bytes go into its UART, its servo pulse
 widths are the joint set-points.
 
@@ -35,7 +36,7 @@ from allibot.hardware.protocol import (
     gait_params,
 )
 
-FIRMWARE_VERSION = 2  # allibot.ino's kFirmwareVersion
+FIRMWARE_VERSION = 3  # allibot.ino's kFirmwareVersion
 JOINTS = 12
 STATUS_DT = 0.1  # allibot.ino's kStatusPeriodMs
 BOOT_S = 0.1  # the AVR's setup() before its UART listens
@@ -65,20 +66,26 @@ class MirrorFirmware:
         self.now = self.started = self.last_rx = self.last_status = 0.0
         self.watchdog_trips = 0
         self.targets = np.zeros(JOINTS)
+        self.session: int | None = None  # the session that holds the robot while last_rx is recent
 
     def receive(self, data: bytes) -> bytes:
         return b"".join(reply.encode() for m in self.decoder.feed(data) if (reply := self.handle(m)) is not None)
 
     def handle(self, m: Message) -> Message | None:
-        self.last_rx = self.now
+        version = Message(Type.VERSION, m.seq, (VERSION, FIRMWARE_VERSION, JOINTS))
+        if m.version != VERSION:  # a HELLO of any version: the host learns which protocol this robot speaks
+            return version if m.type is Type.HELLO else self.nack(m, Nack.BAD_VERSION)
+        # As the firmware: another host's frame while the session's host is alive is refused and
+        # feeds neither the watchdog nor the session; any frame binds a free robot.
+        if self.session not in (None, m.session) and self.now - self.last_rx <= self.watchdog_s:
+            return self.nack(m, Nack.IN_USE)
+        self.session, self.last_rx = m.session, self.now
+        if m.type is Type.HELLO:
+            return version
         ack = Message(Type.ACK, m.seq, (int(m.type), m.seq))
-        if m.type is Type.HELLO:  # whatever its version: the host learns which protocol this robot speaks
-            return Message(Type.VERSION, m.seq, (VERSION, FIRMWARE_VERSION, JOINTS))
-        if m.version != VERSION:
-            return Message(Type.NACK, m.seq, (int(m.type), m.seq, int(Nack.BAD_VERSION)))
         if m.type is Type.SET_GAIT:
             if self.state is State.RUNNING:
-                return Message(Type.NACK, m.seq, (int(m.type), m.seq, int(Nack.BAD_STATE)))
+                return self.nack(m, Nack.BAD_STATE)
             self.gait_id, self.params = gait_params(m)
             self.steering = PDSteering(**{name: self.params[name] for name in STEERING_FIELDS})
             return ack
@@ -101,6 +108,10 @@ class MirrorFirmware:
             self.last_stamp_ms = stamp_ms
             self.offsets = self.steering.update(error, dt)
         return None
+
+    @staticmethod
+    def nack(m: Message, reason: Nack) -> Message:
+        return Message(Type.NACK, m.seq, (int(m.type), m.seq, int(reason)))
 
     def tick(self, dt: float) -> bytes:
         self.now += dt

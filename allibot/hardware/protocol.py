@@ -2,9 +2,10 @@
 
 A frame is COBS-encoded (``cobs`` package) and ends with one 0x00 byte; decoded, it is
 
-    version (u8) | type (u8) | seq (u8) | body (type-specific, little-endian) | CRC-16 (u16)
+    version (u8) | type (u8) | seq (u8) | [session (u32)] | body (type-specific, little-endian) | CRC-16 (u16)
 
-with CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over everything before it. See
+with CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over everything before it; a host's
+frame (types below 0x80) names the host's session, the robot's frames do not. See
 docs/protocol.md. The decoder never raises on bad bytes: a frame that fails COBS, the
 CRC, the type or its length is counted and dropped. A frame of another protocol version
 comes out with its ``version`` (and, but for VERSION, no values): each end refuses it
@@ -20,9 +21,12 @@ from enum import IntEnum
 
 from cobs import cobs
 
-VERSION = 2  # 2: SET_GAIT carries the PD rates and the saturation slope
+VERSION = 3  # 3: a host's frames name its session; 2: SET_GAIT carries the PD rates and the saturation slope
 DELIMITER = b"\x00"
 MAX_FRAME = 96  # bytes before COBS; longer runs of non-zero bytes are garbage
+# allibot.ino's kWatchdogMs: a robot that hears nothing from its session's host for this
+# long stops its servos and is free for another host.
+WATCHDOG_S = 0.5
 
 
 class Type(IntEnum):
@@ -57,6 +61,7 @@ class Nack(IntEnum):
     BAD_PARAMS = 2
     UNKNOWN = 3
     BAD_VERSION = 4  # the frame's protocol version is not the robot's
+    IN_USE = 5  # the frame's session is not the one that holds the robot: in use by another host
 
 
 GAIT_PARAMETERS = ("A_H", "A_K", "A_B", "T", "phase_lag", "body_phase", "tuck_hip", "tuck_knee")
@@ -78,15 +83,27 @@ BODIES = {
 }
 
 
+def from_host(kind: Type) -> bool:
+    """A host's frame (types below 0x80): its header names the host's session after the seq."""
+    return kind < 0x80
+
+
+def header(kind: Type) -> str:
+    """The struct layout before the body: version, type, seq, and a host's frame's session."""
+    return "<BBBI" if from_host(kind) else "<BBB"
+
+
 @dataclass(frozen=True)
 class Message:
     type: Type
     seq: int = 0
     values: tuple = field(default_factory=tuple)
     version: int = VERSION
+    session: int = 0  # a host's frame: its host's session (u32); not sent in a robot's
 
     def encode(self) -> bytes:
-        payload = struct.pack("<BBB", self.version, int(self.type), self.seq & 0xFF)
+        head = (self.version, int(self.type), self.seq & 0xFF) + ((self.session,) if from_host(self.type) else ())
+        payload = struct.pack(header(self.type), *head)
         payload += struct.pack(BODIES[self.type], *self.values) if self.values else b""
         payload += struct.pack("<H", crc16(payload))
         return cobs.encode(payload) + DELIMITER
@@ -146,10 +163,12 @@ class Decoder:
             kind = Type(body[1])
         except ValueError:
             return None
-        if body[0] != VERSION and kind is not Type.VERSION:  # HELLO and VERSION keep their layout
+        if body[0] != VERSION and kind is not Type.VERSION:  # only VERSION keeps its layout in every version
             return Message(kind, body[2], (), version=body[0])
-        layout = BODIES[kind]
-        data = body[3:]
-        if len(data) != (struct.calcsize(layout) if layout else 0):
+        head = struct.calcsize(header(kind))
+        layout, data = BODIES[kind], body[head:]
+        if len(body) < head or len(data) != (struct.calcsize(layout) if layout else 0):
             return None
-        return Message(kind, body[2], struct.unpack(layout, data) if layout else (), version=body[0])
+        session = struct.unpack_from("<I", body, 3)[0] if from_host(kind) else 0
+        values = struct.unpack(layout, data) if layout else ()
+        return Message(kind, body[2], values, version=body[0], session=session)

@@ -1,7 +1,8 @@
 // Alli-bot firmware (Arduino Nano): speaks docs/protocol.md over the ZigBee serial link,
 // runs the trot or anguilliform gait on board with the steering offsets from the host's
-// error angle and the host's PD gains (thesis 5.5-5.8), enforces joint limits, and stops
-// the servos in the safe pose when nothing arrives within the watchdog time.
+// error angle and the host's PD gains (thesis 5.5-5.8), enforces joint limits, stops the
+// servos in the safe pose when nothing arrives within the watchdog time, and obeys one
+// host at a time: the session whose frames keep arriving within that time.
 //
 // Build: `python firmware/build.py` (Debian's avr-gcc and Arduino core; sizes, stack and
 // loop time checked against budgets), or the Arduino IDE (docs/hardware.md). gait.h,
@@ -13,9 +14,9 @@
 using namespace allibot;
 
 const long kBaud = 57600;
-const unsigned long kWatchdogMs = 500;     // no frame for this long: safe pose
+const unsigned long kWatchdogMs = 500;     // no frame for this long: safe pose, and the robot is free
 const unsigned long kStatusPeriodMs = 100;
-const uint16_t kFirmwareVersion = 2;
+const uint16_t kFirmwareVersion = 3;
 // Servo pins in joint order (body head, torso, tail 2, tail 1; hips 1-4; knees 1-4).
 const uint8_t kPins[kJoints] = {2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, A0};
 // Toggled once per loop (the Nano's LED pin): a scope, or simavr, reads the loop time there.
@@ -33,7 +34,9 @@ uint8_t gait_id = 0;
 unsigned long last_error_stamp_ms = 0;  // the camera timestamp of the last error angle
 uint8_t state = 0;  // 0 idle, 1 running, 2 stopped, 3 e-stopped, 4 watchdog
 uint8_t watchdog_trips = 0;
-unsigned long started_ms = 0, last_rx_ms = 0, last_status_ms = 0;
+unsigned long started_ms = 0, last_rx_ms = 0, last_status_ms = 0;  // last_rx_ms: the session's last frame
+bool bound = false;  // a session has held the robot (it still does while last_rx_ms is recent)
+uint32_t session = 0;
 float targets[kJoints];
 
 void send(uint8_t type, uint8_t seq, const uint8_t* body, size_t n) {
@@ -62,7 +65,6 @@ void safe_pose() {  // joints straight, feet down: the robot rests on its wheels
 float f32(const uint8_t* p) { float v; memcpy(&v, p, 4); return v; }
 
 void handle(const Frame& f) {
-  last_rx_ms = millis();
   if (f.version != kProtocolVersion) {  // a host of another release: say so, do nothing it asks
     if (f.type == kHello) {
       uint8_t b[4] = {kProtocolVersion, kFirmwareVersion & 0xFF, kFirmwareVersion >> 8, kJoints};
@@ -72,6 +74,13 @@ void handle(const Frame& f) {
     }
     return;
   }
+  unsigned long now = millis();
+  // Another host's frame while the session's host is alive: refused, and it feeds neither the
+  // watchdog nor the session, so a dead host's robot stops and is free whoever else keeps asking.
+  if (bound && f.session != session && now - last_rx_ms <= kWatchdogMs) { nack(f, kInUse); return; }
+  bound = true;  // a free robot is bound by any frame of this version: a host's first, or after a lapse
+  session = f.session;
+  last_rx_ms = now;
   switch (f.type) {
     case kHello: { uint8_t b[4] = {kProtocolVersion, kFirmwareVersion & 0xFF, kFirmwareVersion >> 8, kJoints};
                    send(kVersion, f.seq, b, 4); return; }

@@ -8,7 +8,8 @@
 
 namespace allibot {
 
-const uint8_t kProtocolVersion = 2;  // 2: SET_GAIT carries the PD rates and the saturation slope
+// 3: a host's frames name its session; 2: SET_GAIT carries the PD rates and the saturation slope
+const uint8_t kProtocolVersion = 3;
 const size_t kMaxPayload = 96;
 
 enum MessageType : uint8_t {
@@ -16,7 +17,7 @@ enum MessageType : uint8_t {
   kErrorAngle = 0x07, kAck = 0x80, kVersion = 0x81, kNack = 0x82, kStatus = 0x83,
 };
 
-enum NackReason : uint8_t { kBadState = 1, kBadParameters = 2, kUnknownType = 3, kBadVersion = 4 };
+enum NackReason : uint8_t { kBadState = 1, kBadParameters = 2, kUnknownType = 3, kBadVersion = 4, kInUse = 5 };
 const int kSetGaitFloats = 8 + 7;  // gait parameters, then the PD steering
 
 inline uint16_t crc16(const uint8_t* data, size_t n) {
@@ -69,6 +70,9 @@ inline size_t cobs_decode(const uint8_t* in, size_t n, uint8_t* out, size_t room
   return o;
 }
 
+// Bytes before the body: version, type, seq, then, in a host's frame (types below 0x80), its session u32.
+inline size_t header_length(uint8_t type) { return type < 0x80 ? 7 : 3; }
+
 // Body length of each type (-1: unknown type).
 inline int body_length(uint8_t type) {
   switch (type) {
@@ -84,7 +88,8 @@ inline int body_length(uint8_t type) {
 }
 
 struct Frame {
-  uint8_t version, type, seq;  // a version other than kProtocolVersion: refuse it, body unread
+  uint8_t version, type, seq;  // a version other than kProtocolVersion: refuse it, session and body unread
+  uint32_t session;            // the host's session (a robot's frame: 0)
   uint8_t body[kMaxPayload];
   size_t length;
 };
@@ -96,16 +101,22 @@ inline bool parse(const uint8_t* payload, size_t n, Frame* frame) {
   uint16_t crc = (uint16_t)payload[n - 2] | ((uint16_t)payload[n - 1] << 8);
   if (crc16(payload, n - 2) != crc) return false;
   int expected = body_length(payload[1]);
-  if (expected < 0 || (payload[0] == kProtocolVersion && (size_t)expected != n - 5)) return false;
+  if (expected < 0) return false;
   frame->version = payload[0];
   frame->type = payload[1];
   frame->seq = payload[2];
-  frame->length = n - 5;
-  memcpy(frame->body, payload + 3, frame->length);
+  frame->session = 0;
+  frame->length = 0;
+  if (frame->version != kProtocolVersion) return true;  // its layout may differ: only its type is read
+  size_t header = header_length(frame->type);
+  if (n != header + (size_t)expected + 2) return false;
+  if (header > 3) memcpy(&frame->session, payload + 3, 4);  // little-endian, as the AVR and the host
+  frame->length = (size_t)expected;
+  memcpy(frame->body, payload + header, frame->length);
   return true;
 }
 
-// Build a frame (payload + CRC, COBS, delimiter) into out; returns its length.
+// Build a robot's frame (payload + CRC, COBS, delimiter; no session) into out; returns its length.
 inline size_t build(uint8_t type, uint8_t seq, const uint8_t* body, size_t n, uint8_t* out) {
   uint8_t payload[kMaxPayload];
   payload[0] = kProtocolVersion;
