@@ -21,7 +21,7 @@ from allibot.backends.base import Backend
 from allibot.backends.config import RobotBackendConfig
 from allibot.core.clock import SharedClock, WallClock
 from allibot.core.interfaces import ControlCommand, Observation, OnboardSteering
-from allibot.hardware.link import LinkError, SerialLink
+from allibot.hardware.link import LinkError, RobotInUse, SerialLink
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
 from allibot.physics.energy import ServoEnergy
 from allibot.robot.geometry import RobotGeometry
@@ -119,12 +119,14 @@ class RobotBackend(Backend):
         self._running = False
 
     def _check_protocol(self) -> None:
-        """HELLO; a robot of another protocol version is refused in one line (its frames,
-        even unanswered ones, name its version)."""
+        """HELLO (``SerialLink.hello``); a robot that another host holds (``RobotInUse``), or
+        of another protocol version, is refused in one line (its frames, even unanswered
+        ones, name its version), the link closed."""
         try:
-            version = self.link.request(Message(Type.HELLO, self.link.next_seq())).values[0]
-        except LinkError:
-            if self.link.peer_version is None:
+            version = self.link.hello().values[0]
+        except LinkError as exc:
+            if isinstance(exc, RobotInUse) or self.link.peer_version is None:
+                self.link.close()
                 raise
             version = self.link.peer_version
         if version != VERSION:

@@ -4,25 +4,37 @@ pyserial's ``serial_for_url`` opens a device (``/dev/ttyUSB0``), a pseudo-termin
 emulator's) or a ``socket://host:port`` bridge alike. A reader thread decodes what
 arrives; ``request`` sends a message and waits for its ACK (or NACK), resending on
 timeout; a dropped link is reopened, and only when that keeps failing does a call raise
-``LinkError``. The port is opened exclusively (an advisory ``flock``, pyserial's
-``exclusive=True``, released when the process ends): one host per robot, and a second
-allibot on a port in use is refused with one line naming it (``PortInUse``). Timeouts
-and the status's age are read on ``clock`` (the emulator's simulated time in emulation).
+``LinkError``. One host per robot, twice over: the port is opened exclusively (an
+advisory ``flock``, pyserial's ``exclusive=True``, released when the process ends), and a
+second allibot on a port in use is refused with one line naming it (``PortInUse``); and
+every frame names this link's random session, which the robot holds to while it hears
+from it within its watchdog time, so a robot that another host holds is refused with one
+line too (``RobotInUse``, from ``hello``), whatever that host did about the lock. Once the
+robot accepted the session the link keeps it alive with a HEARTBEAT whenever it has sent
+nothing for ``HEARTBEAT_S``. Timeouts, the status's age and the heartbeat are read on
+``clock`` (the emulator's simulated time in emulation).
 """
 
 from __future__ import annotations
 
 import contextlib
 import errno
+import secrets
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 import serial
 
 from allibot.core.clock import WallClock
 from allibot.core.errors import BackendFault
-from allibot.hardware.protocol import VERSION, Decoder, Message, Type
+from allibot.hardware.protocol import VERSION, WATCHDOG_S, Decoder, Message, Nack, Type
+
+HEARTBEAT_S = WATCHDOG_S / 5  # on the link's clock: a few may be lost before the robot lets go
+# Wall s between two looks at the time since the last frame: the robot's clock runs no
+# faster than the wall clock, so this checks well inside every HEARTBEAT_S.
+HEARTBEAT_POLL_S = 0.02
 
 
 class LinkError(BackendFault):
@@ -31,6 +43,10 @@ class LinkError(BackendFault):
 
 class PortInUse(LinkError):
     """Another program holds the port: waiting would not help, so it is refused at once."""
+
+
+class RobotInUse(LinkError):
+    """The robot refused a frame with NACK IN_USE: another host's session holds it."""
 
 
 class SerialLink:
@@ -51,6 +67,8 @@ class SerialLink:
         self._replies: dict[tuple[int, int], Message] = {}
         self._replies_lock = threading.Lock()
         self._seq = 0
+        self.session = secrets.randbits(32)  # in every frame sent: the robot tells hosts apart by it
+        self._sent_at = self.clock.now()  # when the last frame went out, on the link's clock
         self._closed = False
         self.status: Message | None = None
         self.status_time = 0.0
@@ -59,6 +77,7 @@ class SerialLink:
         self._open()
         self._reader = threading.Thread(target=self._read_loop, name="allibot-serial", daemon=True)
         self._reader.start()
+        self._heartbeat = threading.Thread(target=self._heartbeat_loop, name="allibot-heartbeat", daemon=True)
 
     # ----------------------------------------------------------------------------------
     def _open(self) -> None:
@@ -127,14 +146,16 @@ class SerialLink:
         return self._seq
 
     def send(self, message: Message) -> None:
-        """Fire and forget (error angles at the camera rate); reopens a dropped link once."""
-        frame = message.encode()
+        """Fire and forget (error angles at the camera rate), in this link's session; reopens
+        a dropped link once."""
+        frame = replace(message, session=self.session).encode()
         for attempt in range(2):
             try:
                 with self._lock:
                     if self._serial is None:
                         raise serial.SerialException("closed")
                     self._serial.write(frame)
+                self._sent_at = self.clock.now()
                 return
             except (serial.SerialException, OSError):
                 if attempt == 1:
@@ -143,7 +164,8 @@ class SerialLink:
 
     def request(self, message: Message) -> Message:
         """Send and wait for the reply (ACK / NACK, or VERSION for HELLO), resending every
-        ``ack_timeout_s``: a radio link that drops out gets ``reconnect_s`` to come back."""
+        ``ack_timeout_s``: a radio link that drops out gets ``reconnect_s`` to come back. A
+        NACK IN_USE raises ``RobotInUse``."""
         key = (int(message.type), message.seq)
         deadline = self.clock.now() + max(self.reconnect_s, self.retries * self.ack_timeout_s)
         while self.clock.now() < deadline:
@@ -154,10 +176,43 @@ class SerialLink:
             )
             if answered:
                 with self._replies_lock:
-                    if key in self._replies:
-                        return self._replies.pop(key)
+                    reply = self._replies.pop(key, None)
+                if reply is not None and reply.type is Type.NACK and reply.values[2] == Nack.IN_USE:
+                    raise RobotInUse(
+                        f"backend.port: the robot on {self.port} is in use by another host (one host per robot)"
+                    )
+                if reply is not None:
+                    return reply
                 raise LinkError(f"serial link: the robot on {self.port} speaks protocol {self.peer_version}")
         raise LinkError(f"serial link: no answer to {message.type.name} from {self.port}")
+
+    def hello(self) -> Message:
+        """HELLO until the robot answers with its VERSION, which is returned; from then on, if
+        it speaks this protocol, the heartbeat keeps this session alive until ``close``. A
+        robot held by another host is asked again for two watchdog times on the link's clock,
+        so that a host that has just exited or died (it lets the robot go after one) is no
+        reason to refuse; a host still alive after that is: ``RobotInUse``."""
+        refused_at = None
+        while True:
+            try:
+                reply = self.request(Message(Type.HELLO, self.next_seq()))
+            except RobotInUse:
+                refused_at = self.clock.now() if refused_at is None else refused_at
+                if self.clock.now() - refused_at >= 2 * WATCHDOG_S:
+                    raise
+                self.clock.sleep(self.ack_timeout_s)
+                continue
+            if reply.values[0] == VERSION and not self._heartbeat.is_alive():
+                self._heartbeat.start()
+            return reply
+
+    def _heartbeat_loop(self) -> None:
+        while not self._closed:
+            time.sleep(HEARTBEAT_POLL_S)
+            if self.clock.now() - self._sent_at >= HEARTBEAT_S:
+                # seq 0, not the next one: that belongs to the thread that waits for its reply
+                with contextlib.suppress(LinkError):  # a dropped link: the reader reopens it
+                    self.send(Message(Type.HEARTBEAT))
 
     def close(self) -> None:
         self._closed = True
@@ -166,3 +221,5 @@ class SerialLink:
                 with contextlib.suppress(serial.SerialException, OSError):
                     self._serial.close()
         self._reader.join(timeout=1.0)
+        if self._heartbeat.is_alive():
+            self._heartbeat.join(timeout=1.0)
