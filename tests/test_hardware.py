@@ -32,10 +32,11 @@ from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import VERSION, Decoder, Message, Nack, Type
 from allibot.robot.geometry import build_geometry
-from tests.allibot_cli import ROOT, allibot, mlflow_runs, read_record, start, succeed
+from tests.allibot_cli import ROOT, allibot, mlflow_runs, python, read_record, start, succeed
 from tests.emulator_process import backend_overrides, emulator_process, truth
 
 GOAL = 0.4
+FLOCK_IGNORED = Path(__file__).with_name("flock_ignored.py")
 RADIUS = 0.05  # task.acceptance_radius_m, the host's and the emulator's default
 # The camera's error on the marker centroid, on the floor (docs/hardware.md, section 8): the
 # emulator draws each marker to the nearest pixel and the detector finds it within a pixel
@@ -176,6 +177,84 @@ def test_ctrl_c_sends_estop_first(emulator, tmp_path):
     while truth(emulator)["state"] not in ("ESTOPPED", "STOPPED") and time.monotonic() < deadline:
         time.sleep(0.05)
     assert truth(emulator)["state"] in ("ESTOPPED", "STOPPED")
+
+
+def answer_to(port: serial.Serial, message: Message, timeout_s: float = 120.0) -> Message:
+    """The robot's reply to ``message`` (VERSION to a HELLO, or the ACK or NACK naming it), sent
+    again every few tenths of a second: another host reading the same port may take a reply first."""
+    decoder, deadline = Decoder(), time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        port.write(message.encode())
+        resend_at = time.monotonic() + 0.3
+        while time.monotonic() < resend_at:
+            for reply in decoder.feed(port.read(256)):
+                if reply.type is Type.VERSION and reply.seq == message.seq and message.type is Type.HELLO:
+                    return reply
+                if reply.type in (Type.ACK, Type.NACK) and reply.values[:2] == (int(message.type), message.seq):
+                    return reply
+    raise AssertionError(f"no answer to {message}")
+
+
+def wait_for_state(emu, state: str, host: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 600  # wall seconds: a busy machine is slower, not red
+    while truth(emu)["state"] != state:
+        assert host.poll() is None and time.monotonic() < deadline, host.communicate()
+        time.sleep(0.05)
+
+
+def test_the_robot_refuses_a_second_host_that_ignores_the_lock_and_the_first_completes_every_trial(
+    emulator, tmp_path
+):
+    first = start(
+        tmp_path,
+        *robot_args(
+            emulator,
+            tmp_path / "first",
+            "optimizer.max_evaluations=2",
+            "optimizer.seed_points=2",
+            "optimizer.repeats=1",
+            "optimizer.confirm_repeats=0",
+        ),
+    )
+    wait_for_state(emulator, "RUNNING", first)
+    # A program that opens the port without asking for its lock and says HELLO: the robot says no.
+    with serial.Serial(emulator["serial"], timeout=0.05) as port:
+        hello = Message(Type.HELLO, 9, session=0x5EC0DD)
+        assert answer_to(port, hello).values == (int(Type.HELLO), 9, int(Nack.IN_USE))
+    # allibot doing the same (no backend.clock: two hosts on one clock would both steer the lock-step).
+    second_args = [
+        a for a in robot_args(emulator, tmp_path / "second", "mode=evaluate") if "backend.clock=" not in a
+    ]
+    second = python(str(FLOCK_IGNORED), "--", *second_args, cwd=tmp_path)
+    assert second.returncode == 2, second.stderr
+    assert second.stderr.strip().splitlines() == [
+        f"allibot: error: backend.port: the robot on {emulator['serial']} is in use by another host"
+        " (one host per robot)"
+    ]
+    assert not (tmp_path / "second" / "run" / "result.json").exists()
+    _, stderr = first.communicate(timeout=1800)
+    assert first.returncode == 0, stderr[-3000:]
+    record = read_record(tmp_path / "first" / "run")
+    points = [record["baseline"], *record["trials"]]
+    assert len(points) == 3 and all(p["status"] == "completed" and p["speeds_cm_s"][0] > 0 for p in points), record
+
+
+def test_a_killed_host_lets_the_robot_go_after_the_watchdog_time(emulator, tmp_path):
+    first = start(tmp_path, *robot_args(emulator, tmp_path / "first", "mode=evaluate"))
+    wait_for_state(emulator, "RUNNING", first)
+    first.kill()  # SIGKILL: no ESTOP, no goodbye
+    first.communicate(timeout=60)
+    # Another host, asking until the robot takes it: refused at most while the dead host's
+    # last frame is younger than the watchdog time, then accepted.
+    with serial.Serial(emulator["serial"], timeout=0.05) as port:
+        hello, reply = Message(Type.HELLO, 1, session=0xD0D0), None
+        deadline = time.monotonic() + 120
+        while reply is None or reply.type is Type.NACK:
+            assert time.monotonic() < deadline, reply
+            time.sleep(0.05)  # no hurry: the robot's clock decides
+            reply = answer_to(port, hello)
+            assert reply.type is Type.VERSION or reply.values[2] == Nack.IN_USE, reply
+    assert reply.values[0] == VERSION
 
 
 def test_a_port_with_no_robot_is_one_clear_line(tmp_path):

@@ -68,6 +68,10 @@ class RobotBackend(Backend):
       an answer starting with ``s`` skips the run, with ``a`` aborts (``OperatorAbort``). The
       backend itself reads and writes no terminal: a warning goes to its logger.
 
+    Construction raises ``LinkError`` (one line) when the port cannot be opened, another
+    program holds its lock (``PortInUse``), another host holds the robot (``RobotInUse``,
+    docs/hardware.md section 9) or the robot speaks another protocol version.
+
     **Action** ``apply(ControlCommand)``: the robot runs the gait on board (``begin`` sends it
     with the steering gains), so only ``error_rad`` goes out, as ERROR_ANGLE, each tick; the
     returned joint targets are the command's after the base class's limits, which the

@@ -35,6 +35,9 @@ HEARTBEAT_S = WATCHDOG_S / 5  # on the link's clock: a few may be lost before th
 # Wall s between two looks at the time since the last frame: the robot's clock runs no
 # faster than the wall clock, so this checks well inside every HEARTBEAT_S.
 HEARTBEAT_POLL_S = 0.02
+# pyserial's words when select saw bytes that read then did not get: another program
+# reading the same port took them (or a device was unplugged).
+SHARED_READ = "multiple access on port"
 
 
 class LinkError(BackendFault):
@@ -113,9 +116,15 @@ class SerialLink:
             try:
                 port = self._serial
                 data = port.read(256) if port is not None else b""
-            except (serial.SerialException, OSError, TypeError, AttributeError):
+            except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 if self._closed:
                     return
+                if SHARED_READ in str(exc):
+                    # Another program read the bytes first: reopening would only flush what the
+                    # port holds for both. A device that is truly gone fails the next write,
+                    # which reopens it (the heartbeat writes, at the least).
+                    time.sleep(HEARTBEAT_POLL_S)
+                    continue
                 try:
                     self._reopen()
                 except LinkError:
