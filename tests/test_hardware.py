@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -16,6 +17,7 @@ import threading
 import time
 import tty
 import urllib.request
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -179,20 +181,48 @@ def test_ctrl_c_sends_estop_first(emulator, tmp_path):
     assert truth(emulator)["state"] in ("ESTOPPED", "STOPPED")
 
 
-def answer_to(port: serial.Serial, message: Message, timeout_s: float = 120.0) -> Message:
+@contextlib.contextmanager
+def opened_without_the_lock(path: str) -> Iterator[int]:
+    """The port as a program opens it that asks for no lock (nor sets it up): its descriptor."""
+    fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    try:
+        yield fd
+    finally:
+        os.close(fd)
+
+
+def answer_to(fd: int, message: Message, timeout_s: float = 120.0) -> Message:
     """The robot's reply to ``message`` (VERSION to a HELLO, or the ACK or NACK naming it), sent
     again every few tenths of a second: another host reading the same port may take a reply first."""
     decoder, deadline = Decoder(), time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        port.write(message.encode())
+        os.write(fd, message.encode())
         resend_at = time.monotonic() + 0.3
         while time.monotonic() < resend_at:
-            for reply in decoder.feed(port.read(256)):
+            readable, _, _ = select.select([fd], [], [], 0.05)
+            try:
+                data = os.read(fd, 256) if readable else b""
+            except BlockingIOError:  # the other reader of the port took the bytes
+                data = b""
+            for reply in decoder.feed(data):
                 if reply.type is Type.VERSION and reply.seq == message.seq and message.type is Type.HELLO:
                     return reply
                 if reply.type in (Type.ACK, Type.NACK) and reply.values[:2] == (int(message.type), message.seq):
                     return reply
     raise AssertionError(f"no answer to {message}")
+
+
+@contextlib.contextmanager
+def host_in_background(tmp_path: Path, *args: str) -> Iterator[subprocess.Popen]:
+    """``start``, and the host killed if the test ends first: a host left running would go on
+    reopening its port's path, which a later emulator's pty may be given."""
+    host = start(tmp_path, *args)
+    try:
+        yield host
+    finally:
+        if host.poll() is None:
+            host.kill()
+            host.communicate()
 
 
 def wait_for_state(emu, state: str, host: subprocess.Popen) -> None:
@@ -205,34 +235,26 @@ def wait_for_state(emu, state: str, host: subprocess.Popen) -> None:
 def test_the_robot_refuses_a_second_host_that_ignores_the_lock_and_the_first_completes_every_trial(
     emulator, tmp_path
 ):
-    first = start(
-        tmp_path,
-        *robot_args(
-            emulator,
-            tmp_path / "first",
-            "optimizer.max_evaluations=2",
-            "optimizer.seed_points=2",
-            "optimizer.repeats=1",
-            "optimizer.confirm_repeats=0",
-        ),
-    )
-    wait_for_state(emulator, "RUNNING", first)
-    # A program that opens the port without asking for its lock and says HELLO: the robot says no.
-    with serial.Serial(emulator["serial"], timeout=0.05) as port:
-        hello = Message(Type.HELLO, 9, session=0x5EC0DD)
-        assert answer_to(port, hello).values == (int(Type.HELLO), 9, int(Nack.IN_USE))
-    # allibot doing the same (no backend.clock: two hosts on one clock would both steer the lock-step).
-    second_args = [
-        a for a in robot_args(emulator, tmp_path / "second", "mode=evaluate") if "backend.clock=" not in a
-    ]
-    second = python(str(FLOCK_IGNORED), "--", *second_args, cwd=tmp_path)
-    assert second.returncode == 2, second.stderr
-    assert second.stderr.strip().splitlines() == [
-        f"allibot: error: backend.port: the robot on {emulator['serial']} is in use by another host"
-        " (one host per robot)"
-    ]
-    assert not (tmp_path / "second" / "run" / "result.json").exists()
-    _, stderr = first.communicate(timeout=1800)
+    optimization = ("optimizer.max_evaluations=2", "optimizer.seed_points=2", "optimizer.repeats=1")
+    with host_in_background(
+        tmp_path, *robot_args(emulator, tmp_path / "first", *optimization, "optimizer.confirm_repeats=0")
+    ) as first:
+        wait_for_state(emulator, "RUNNING", first)
+        # A program that opens the port without asking for its lock and says HELLO: the robot says no.
+        with opened_without_the_lock(emulator["serial"]) as fd:
+            reply = answer_to(fd, Message(Type.HELLO, 9, session=0x5EC0DD))
+        assert reply.values == (int(Type.HELLO), 9, int(Nack.IN_USE))
+        # allibot doing the same (no backend.clock: two hosts on one clock would both steer the lock-step).
+        second_args = robot_args(emulator, tmp_path / "second", "mode=evaluate")
+        second_args.remove(f"backend.clock={emulator['clock']}")
+        second = python(str(FLOCK_IGNORED), "--", *second_args, cwd=tmp_path)
+        assert second.returncode == 2, second.stderr
+        assert second.stderr.strip().splitlines() == [
+            f"allibot: error: backend.port: the robot on {emulator['serial']} is in use by another host"
+            " (one host per robot)"
+        ]
+        assert not (tmp_path / "second" / "run" / "result.json").exists()
+        _, stderr = first.communicate(timeout=1800)
     assert first.returncode == 0, stderr[-3000:]
     record = read_record(tmp_path / "first" / "run")
     points = [record["baseline"], *record["trials"]]
@@ -240,19 +262,19 @@ def test_the_robot_refuses_a_second_host_that_ignores_the_lock_and_the_first_com
 
 
 def test_a_killed_host_lets_the_robot_go_after_the_watchdog_time(emulator, tmp_path):
-    first = start(tmp_path, *robot_args(emulator, tmp_path / "first", "mode=evaluate"))
-    wait_for_state(emulator, "RUNNING", first)
-    first.kill()  # SIGKILL: no ESTOP, no goodbye
-    first.communicate(timeout=60)
+    with host_in_background(tmp_path, *robot_args(emulator, tmp_path / "first", "mode=evaluate")) as first:
+        wait_for_state(emulator, "RUNNING", first)
+        first.kill()  # SIGKILL: no ESTOP, no goodbye
+        first.communicate(timeout=60)
     # Another host, asking until the robot takes it: refused at most while the dead host's
     # last frame is younger than the watchdog time, then accepted.
-    with serial.Serial(emulator["serial"], timeout=0.05) as port:
+    with opened_without_the_lock(emulator["serial"]) as fd:
         hello, reply = Message(Type.HELLO, 1, session=0xD0D0), None
         deadline = time.monotonic() + 120
         while reply is None or reply.type is Type.NACK:
             assert time.monotonic() < deadline, reply
             time.sleep(0.05)  # no hurry: the robot's clock decides
-            reply = answer_to(port, hello)
+            reply = answer_to(fd, hello)
             assert reply.type is Type.VERSION or reply.values[2] == Nack.IN_USE, reply
     assert reply.values[0] == VERSION
 
