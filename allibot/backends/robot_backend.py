@@ -21,7 +21,7 @@ from allibot.backends.base import Backend
 from allibot.backends.config import RobotBackendConfig
 from allibot.core.clock import SharedClock, WallClock
 from allibot.core.interfaces import ControlCommand, Observation, OnboardSteering
-from allibot.hardware.link import LinkError, SerialLink
+from allibot.hardware.link import LinkError, RobotInUse, SerialLink
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Gait, Message, State, Type, set_gait
 from allibot.physics.energy import ServoEnergy
 from allibot.robot.geometry import RobotGeometry
@@ -67,6 +67,10 @@ class RobotBackend(Backend):
     - ``prompt``: asks the operator, when ``interactive``, to place the robot before each run;
       an answer starting with ``s`` skips the run, with ``a`` aborts (``OperatorAbort``). The
       backend itself reads and writes no terminal: a warning goes to its logger.
+
+    Construction raises ``LinkError`` (one line) when the port cannot be opened, another
+    program holds its lock (``PortInUse``), another host holds the robot (``RobotInUse``,
+    docs/hardware.md section 9) or the robot speaks another protocol version.
 
     **Action** ``apply(ControlCommand)``: the robot runs the gait on board (``begin`` sends it
     with the steering gains), so only ``error_rad`` goes out, as ERROR_ANGLE, each tick; the
@@ -119,12 +123,14 @@ class RobotBackend(Backend):
         self._running = False
 
     def _check_protocol(self) -> None:
-        """HELLO; a robot of another protocol version is refused in one line (its frames,
-        even unanswered ones, name its version)."""
+        """HELLO (``SerialLink.hello``); a robot that another host holds (``RobotInUse``), or
+        of another protocol version, is refused in one line (its frames, even unanswered
+        ones, name its version), the link closed."""
         try:
-            version = self.link.request(Message(Type.HELLO, self.link.next_seq())).values[0]
-        except LinkError:
-            if self.link.peer_version is None:
+            version = self.link.hello().values[0]
+        except LinkError as exc:
+            if isinstance(exc, RobotInUse) or self.link.peer_version is None:
+                self.link.close()
                 raise
             version = self.link.peer_version
         if version != VERSION:
