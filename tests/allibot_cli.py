@@ -39,6 +39,13 @@ CLOSE_CHILD = "allibot.tracking.mlflow_tracker:MlflowTracker.finish_child"
 HEADER_KEYS = ("mode", "backend", "terrain", "slope_deg", "gait", "seed")  # docs/results.md: every result.json
 
 
+def with_ctrl_c() -> None:
+    """A child's ``preexec_fn``: Ctrl-C's default action, as a terminal's shell starts a command, whoever
+    started the tests. A shell's background job (``nohup ... &``) ignores SIGINT, its children inherit
+    that, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _env() -> dict[str, str]:
     """This checkout's package and Hydra plugins first, whichever checkout is installed."""
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "plugins")])}

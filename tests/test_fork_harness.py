@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from tests.allibot_cli import _env, python
+from tests.allibot_cli import _env, python, with_ctrl_c
 
 CASES = {
     "prints and exits 0": "import sys; print('out'); print('err', file=sys.stderr)",
@@ -55,6 +55,7 @@ def test_a_forked_command_is_seen_as_a_new_interpreter(tmp_path, name):
         text=True,
         stdin=subprocess.DEVNULL,
         timeout=60,
+        preexec_fn=with_ctrl_c,  # as a user's shell starts it (the forked one has Ctrl-C's default too)
     )
     assert _comparable(forked, tmp_path) == _comparable(spawned, tmp_path)
 

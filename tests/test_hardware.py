@@ -34,7 +34,7 @@ from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
 from allibot.hardware.protocol import VERSION, Decoder, Message, Nack, Type
 from allibot.robot.geometry import build_geometry
-from tests.allibot_cli import ROOT, allibot, mlflow_runs, python, read_record, start, succeed
+from tests.allibot_cli import ROOT, allibot, mlflow_runs, python, read_record, start, succeed, with_ctrl_c
 from tests.emulator_process import backend_overrides, emulator_process, truth
 
 GOAL = 0.4
@@ -163,9 +163,7 @@ def test_ctrl_c_sends_estop_first(emulator, tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        # Ctrl-C's default action, whoever started the tests: a shell's background job (nohup ... &)
-        # ignores SIGINT, its children inherit that, and Python then never raises KeyboardInterrupt.
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=with_ctrl_c,
     )
     deadline = time.monotonic() + 60
     while truth(emulator)["state"] != "RUNNING" and time.monotonic() < deadline:

@@ -20,7 +20,7 @@ import pytest
 
 from allibot.emulator import camera
 from allibot.render.video import read_video
-from tests.allibot_cli import TINY, _env, assert_refused_in_one_line, python, read_record, start
+from tests.allibot_cli import TINY, _env, assert_refused_in_one_line, python, read_record, start, with_ctrl_c
 from tests.backend_factory import SIM_BACKENDS
 from tests.emulator_process import backend_overrides, emulator_process, truth
 from tests.servers import chromium, visible_text
@@ -181,6 +181,7 @@ def test_in_simulation_the_page_shows_the_robot_rendered_then_the_finished_run_a
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=with_ctrl_c,
     )
     try:
         url = live_url(proc)
