@@ -201,8 +201,7 @@ class LiveView(RunListener):
         self.run_dir, self.budget, self.linger_s = run_dir, budget, tracking.live_linger_s
         self.camera: LiveCamera | None = None
         self._slope_deg: float | None = None
-        self._showing = self._ended = False
-        self._frames = 0
+        self._showing = False
         self._videos: list[str] = []
         self.page = LivePage(self.state, tracking.live_port, self._jpeg, self._video)
 
@@ -216,7 +215,7 @@ class LiveView(RunListener):
     def point_started(self, event: PointStarted) -> None:
         point = event.point
         label = messages.label(point, self.budget)
-        self._showing = not self._ended and (point.slope_deg is None or point.slope_deg == self._slope_deg)
+        self._showing = point.slope_deg is None or point.slope_deg == self._slope_deg
         self.state.point_started(label, point.tuned, point.repeats, event.result.best_so_far())
 
     def tick(self, obs: Observation) -> None:
@@ -233,7 +232,6 @@ class LiveView(RunListener):
         """The run has ended: no more pictures (their engines close next), the last one still shown;
         the page stays up."""
         self._showing = False
-        self._ended = True
         if self.camera is not None:
             self.camera.close()
             self._count_frames()
@@ -252,10 +250,7 @@ class LiveView(RunListener):
 
     def _count_frames(self) -> None:
         """The camera draws on its own thread: the count the page sees is caught up at each tick."""
-        frames, failure = self.camera.frames, self.camera.failure
-        if frames != self._frames or failure is not None:
-            self._frames = frames
-            self.state.camera_frame(frames, failure)
+        self.state.camera_frame(self.camera.frames, self.camera.failure)
 
     def shutdown(self) -> None:
         self.page.close()
