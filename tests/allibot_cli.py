@@ -51,6 +51,11 @@ def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "plugins")])}
 
 
+def with_video() -> dict[str, str]:
+    """This checkout's environment with videos on (the suite turns them off: tests/conftest.py)."""
+    return {**_env(), "ALLIBOT_VIDEO": "1"}
+
+
 def allibot(*args: str, cwd: Path, timeout: float = COMMAND_TIMEOUT_S) -> subprocess.CompletedProcess:
     """``python -m allibot *args`` in ``cwd``, its output captured (a forked process: see ``python``)."""
     return python("-m", "allibot", *args, cwd=cwd, timeout=timeout)

@@ -20,7 +20,7 @@ import pytest
 
 from allibot.emulator import camera
 from allibot.render.video import read_video
-from tests.allibot_cli import TINY, _env, assert_refused_in_one_line, python, read_record, start, with_ctrl_c
+from tests.allibot_cli import TINY, assert_refused_in_one_line, python, read_record, start, with_ctrl_c, with_video
 from tests.backend_factory import SIM_BACKENDS
 from tests.emulator_process import backend_overrides, emulator_process, truth
 from tests.servers import chromium, visible_text
@@ -153,10 +153,6 @@ def test_the_live_page_shows_the_robot_run_and_follows_it(emulator, tmp_path, ca
 
 def test_a_live_port_that_is_not_a_port_is_one_line(tmp_path):
     assert_refused_in_one_line(tmp_path, "tracking.live=true tracking.live_port=70000", "tracking.live_port")
-
-
-def with_video() -> dict[str, str]:
-    return {**_env(), "ALLIBOT_VIDEO": "1"}
 
 
 @pytest.mark.parametrize("engine", SIM_BACKENDS)

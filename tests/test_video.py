@@ -17,7 +17,7 @@ from allibot.config import load_config
 from allibot.env.experiment import Experiment
 from allibot.render.recording import FPS, record_run
 from allibot.render.video import read_video
-from tests.allibot_cli import TINY, _env, assert_refused_in_one_line, mlflow_runs, python, read_record
+from tests.allibot_cli import TINY, assert_refused_in_one_line, mlflow_runs, python, read_record, with_video
 from tests.backend_factory import SIM_BACKENDS
 
 SIZE = (128, 96)
@@ -94,10 +94,6 @@ def test_the_robot_has_no_renderer_and_no_link_is_opened(tmp_path):
     cfg = load_config(["backend=robot", "backend.port=/dev/does-not-exist"])
     recording = record_run(cfg, cfg.gait.params, 0, 1.0, tmp_path / "run.mp4")
     assert recording.path is None and recording.note == "backend=robot has no renderer"
-
-
-def with_video() -> dict[str, str]:
-    return {**_env(), "ALLIBOT_VIDEO": "1"}
 
 
 def test_an_optimization_leaves_its_videos_in_its_folder_and_on_its_parent_run_its_speeds_unchanged(tmp_path):
