@@ -113,9 +113,17 @@ class RobotBackend(Backend):
         self.floor_map = FloorMap.load(config.floor_map)
         # The emulator's simulated time when it names its clock file, else the wall clock.
         self.clock = SharedClock(config.clock) if config.clock else WallClock()
-        self.link = SerialLink(config.port, config.baudrate, clock=self.clock)
-        self._check_protocol()
-        self.camera = Camera(config.camera, clock=self.clock)
+        try:  # a robot or camera refused lets the emulator's clock go at once, not when this process ends
+            self.link = SerialLink(config.port, config.baudrate, clock=self.clock)
+            self._check_protocol()
+            try:
+                self.camera = Camera(config.camera, clock=self.clock)
+            except BaseException:
+                self.link.close()
+                raise
+        except BaseException:
+            self.clock.detach()
+            raise
         self.detector = MarkerDetector()
         self._run_start = 0.0
         self._tick_start = 0.0
@@ -200,7 +208,7 @@ class RobotBackend(Backend):
 
     # During a run ---------------------------------------------------------------------------
     def _on_command(self, command: ControlCommand) -> None:
-        stamp_ms = int(self.clock.now() * 1000.0) & 0xFFFFFFFF
+        stamp_ms = round(self.clock.now() * 1000.0) & 0xFFFFFFFF
         with contextlib.suppress(LinkError):  # a dead link is reported by the next observation
             self.link.send(Message(Type.ERROR_ANGLE, self.link.next_seq(), (float(command.error_rad), stamp_ms)))
 
@@ -242,3 +250,4 @@ class RobotBackend(Backend):
         self.end()
         self.camera.close()
         self.link.close()
+        self.clock.detach()

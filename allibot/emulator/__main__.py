@@ -53,6 +53,12 @@ def main(argv: list[str] | None = None) -> None:
         default=WATCHDOG_S,
         help="mirror only: s without a frame from its host before the safe pose, and the robot is free",
     )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="in lock-step with a host on the clock: at most this many simulated s per wall s (0: no limit)",
+    )
     parser.add_argument("--goal", type=float, default=1.0, help="goal distance (m), for the ground truth")
     parser.add_argument("--radius", type=float, default=0.05, help="acceptance radius (m), for the ground truth")
     parser.add_argument(
@@ -62,6 +68,8 @@ def main(argv: list[str] | None = None) -> None:
         help="where to write the camera's floor map (default: a temp folder)",
     )
     args = parser.parse_args(argv)
+    if args.speed < 0:
+        parser.error(f"--speed: {args.speed:g} is negative; allowed: 0 (no limit) or more")
     try:  # the same one-line check as python -m allibot, a calibration=<file> applied
         config, *_ = preflight(["mode=evaluate", *args.overrides])
     except ConfigError as exc:
@@ -75,13 +83,13 @@ def main(argv: list[str] | None = None) -> None:
         return MirrorFirmware(args.watchdog, geometry.joint_limits_deg)
 
     clock_file = Path(scratch.name) / "clock"
-    robot = EmulatedRobot(config, make_firmware, args.goal, args.radius, clock_file)
-    camera = CameraServer(robot, args.noise)
+    robot = EmulatedRobot(config, make_firmware, args.goal, args.radius, clock_file, args.speed)
+    camera = robot.camera = CameraServer(robot, args.noise)
     if args.floor_map is None:
         args.floor_map = Path(scratch.name) / "floor_map.json"
     camera.floor_map.save(args.floor_map)
     http = ThreadingHTTPServer(("127.0.0.1", args.port), camera.handler())
-    for target in (robot.serial_loop, robot.control_loop, camera.render_loop, http.serve_forever):
+    for target in (robot.control_loop, http.serve_forever):
         threading.Thread(target=target, daemon=True).start()
     print(f"serial: {robot.port}", flush=True)
     print(f"camera: http://127.0.0.1:{http.server_address[1]}/stream.mjpg", flush=True)

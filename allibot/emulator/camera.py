@@ -1,11 +1,15 @@
 """The emulator's overhead camera: a pinhole camera 2.5 m above the course, drawn from the
-simulation and served as an MJPEG stream on 127.0.0.1, with optional pixel noise; and
-the HTTP hooks for tests (``/fault``, ``/truth``)."""
+simulation when the emulator says (``draw``) and served as an MJPEG stream on 127.0.0.1,
+with optional pixel noise; and the HTTP hooks for tests (``/fault``, ``/truth``).
+
+Each part of the stream names its frame's simulated time in an ``X-Allibot-Time``
+header (µs), which a host on the emulator's clock takes as the frame's timestamp.
+"""
 
 from __future__ import annotations
 
 import json
-import time
+import threading
 from http.server import BaseHTTPRequestHandler
 from typing import TYPE_CHECKING
 from urllib.parse import parse_qs, urlparse
@@ -19,6 +23,8 @@ if TYPE_CHECKING:
     from allibot.emulator.robot import EmulatedRobot
 
 WIDTH, HEIGHT = 640, 480
+TIME_HEADER = "X-Allibot-Time"
+NOISE_FIELDS = 8  # pixel noise drawn once, one field after another: drawing it per frame cost more than the rest
 
 
 class PinholeCamera:
@@ -43,14 +49,16 @@ class PinholeCamera:
 class CameraServer:
     """The overhead camera as an MJPEG stream, plus the test hooks /fault and /truth."""
 
-    def __init__(self, robot: EmulatedRobot, noise: float, fps: float = 30.0) -> None:
-        self.robot, self.noise, self.fps = robot, noise, fps
+    def __init__(self, robot: EmulatedRobot, noise: float) -> None:
+        self.robot, self.noise = robot, noise
         self.camera = PinholeCamera()
         marker_z = robot.geometry.link_height + robot.geometry.links[1].half_size[2]
         self.floor_map = self.camera.floor_map(marker_z)
         self.marker_z = marker_z
-        self._jpeg = b""
-        self._rng = np.random.default_rng(0)
+        self._jpeg, self._stamp_us, self._frames = b"", 0, 0
+        self._new_frame = threading.Condition()
+        rng, fields = np.random.default_rng(0), NOISE_FIELDS if noise else 0
+        self._noise = [rng.normal(0, noise, (HEIGHT, WIDTH, 3)).astype(np.float32) for _ in range(fields)]
 
     def render(self) -> np.ndarray:
         img = np.full((HEIGHT, WIDTH, 3), (120, 128, 135), np.uint8)
@@ -78,16 +86,17 @@ class CameraServer:
             px = self.camera.project(np.array([*xy, self.marker_z]))[0]
             cv2.circle(img, (int(round(px[0])), int(round(px[1]))), 7, color, -1, lineType=cv2.LINE_AA)
         if self.noise:
-            img = np.clip(img + self._rng.normal(0, self.noise, img.shape), 0, 255).astype(np.uint8)
+            img = np.clip(img + self._noise[self._frames % NOISE_FIELDS], 0, 255).astype(np.uint8)
         return img
 
-    def render_loop(self) -> None:
-        while True:
-            if not self.robot.faults.active("stall"):
-                ok, jpeg = cv2.imencode(".jpg", self.render(), [cv2.IMWRITE_JPEG_QUALITY, 85])
-                if ok:
-                    self._jpeg = jpeg.tobytes()
-            time.sleep(1.0 / self.fps)
+    def draw(self, sim_us: int) -> None:
+        """The frame of simulated time ``sim_us``, drawn now and streamed next."""
+        ok, jpeg = cv2.imencode(".jpg", self.render(), [cv2.IMWRITE_JPEG_QUALITY, 85])
+        self._frames += 1
+        if ok:
+            with self._new_frame:
+                self._jpeg, self._stamp_us = jpeg.tobytes(), sim_us
+                self._new_frame.notify_all()
 
     def handler(self):
         server = self
@@ -105,17 +114,19 @@ class CameraServer:
                     last = b""
                     try:
                         while True:
-                            jpeg = server._jpeg
+                            with server._new_frame:  # the newest frame, as soon as it is drawn
+                                if server._jpeg is last:
+                                    server._new_frame.wait(timeout=1.0)
+                                jpeg, stamp_us = server._jpeg, server._stamp_us
                             if jpeg and jpeg is not last:
                                 self.wfile.write(
-                                    b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                                    + str(len(jpeg)).encode()
-                                    + b"\r\n\r\n"
+                                    f"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n"
+                                    f"{TIME_HEADER}: {stamp_us}\r\n\r\n".encode()
                                     + jpeg
                                     + b"\r\n"
                                 )
+                                self.wfile.flush()
                                 last = jpeg
-                            time.sleep(0.005)
                     except (BrokenPipeError, ConnectionResetError):
                         return
                 reply, code = {}, 200

@@ -3,13 +3,14 @@
 The host's bytes reach the firmware through a real pty; the firmware's replies go back
 the same way. Every control period the firmware and the body advance together by the
 same simulated time (the firmware's joint set-points drive the body), published in the
-clock file (``allibot.core.clock``), never faster than the wall clock. A host on that clock
-(``backend.clock``) says how far it has got, and the emulator waits for it rather than
-run more than ``LEAD_S`` ahead (lock-step), unless a fault is on or the host has not
-waited for anything for ``FREE_AFTER_S`` (its heartbeat stood still: it is gone). Faults
-cut or corrupt the link, on the simulated clock; the ground truth records where every
-run started and ended, when it truly reached the goal (or how close it came) and its
-true speed.
+clock file (``allibot.core.clock``). The simulated time starts when a host first comes:
+one on that clock (``backend.clock``), or the first byte on the pty from one that is not.
+With a host on the clock the emulator runs in lock-step with it (the clock module says
+how), at most ``speed`` times the wall clock (0: as fast as the host goes); with none it
+keeps the wall clock. The camera draws a frame wherever the emulator stops for its host,
+and 30 times a simulated second when it runs free. Faults cut or corrupt the link, on
+the simulated clock; the ground truth records where every run started and ended, when
+it truly reached the goal (or how close it came) and its true speed.
 """
 
 from __future__ import annotations
@@ -22,20 +23,25 @@ import time
 import tty
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from allibot.config.schema import AllibotConfig
-from allibot.core.clock import ClockFile
+from allibot.core.clock import POLL_S, SETTLE_S, ClockFile, HostView, alive
 from allibot.core.interfaces import ControlCommand
 from allibot.emulator.firmware import Firmware
 from allibot.env.experiment import Experiment
 from allibot.hardware.protocol import STEERING_FIELDS, VERSION, Decoder, Message, State, Type, gait_params
 from allibot.robot.geometry import RobotGeometry
 
-CONTROL_DT = 0.02
-LEAD_S = 0.05  # the most the emulator runs ahead of a host on its clock: over a camera frame
-FREE_AFTER_S = 5.0  # wall s without a heartbeat from the host: it is gone, run on without it
+if TYPE_CHECKING:
+    from allibot.emulator.camera import CameraServer
+
+CONTROL_DT_US = 20_000  # simulated time is counted in whole µs: the same ticks give the same times
+CONTROL_DT = CONTROL_DT_US / 1e6
+FREE_FRAME_US = 1_000_000 // 30  # the camera's frame period when no host is on the clock
+ALIVE_CHECK_S = 0.05  # wall s between two looks at whether the host's process is still there
 FAULTS = ("occlude", "stall", "silence", "corrupt", "drop")
 
 
@@ -69,14 +75,12 @@ class Faults:
         start, end = self.windows.get(kind, (0.0, 0.0))
         return start <= self.now() < end
 
-    def any(self) -> bool:
-        return any(self.active(kind) for kind in FAULTS)
-
 
 class EmulatedRobot:
     """The firmware ``make_firmware`` makes for the robot's geometry, around a simulated body
     built from ``config`` (composed and checked, a ``calibration=<file>`` applied: the
-    emulated robot can be a calibrated model)."""
+    emulated robot can be a calibrated model). ``speed``: the most simulated seconds per
+    wall second in lock-step (0: no limit). ``camera`` is set by whoever serves it."""
 
     def __init__(
         self,
@@ -85,16 +89,19 @@ class EmulatedRobot:
         goal_m: float,
         radius_m: float,
         clock_file: Path,
+        speed: float = 1.0,
     ) -> None:
         self.experiment = Experiment.of(config)
         self.backend = self.experiment.backend
         self.geometry = self.experiment.geometry
         self.firmware = make_firmware(self.geometry)
         self.goal, self.radius = np.array([goal_m, 0.0]), radius_m
-        self.sim_time = 0.0  # s, the firmware's and the body's clock
+        self.speed = speed
+        self.sim_us = 0  # the firmware's and the body's clock
+        self.started = False  # the simulated time stands at 0 until a host comes
         self.clock = ClockFile(clock_file)
-        self._host_beats, self._host_beat_at = 0, 0.0  # the host's last heartbeat on the clock, and when
-        self._host_wrote = False  # bytes from the host since the last tick
+        self.camera: CameraServer | None = None
+        self.frame_us = -1  # the newest frame's time
         self.faults = Faults(lambda: self.sim_time)
         self.lock = threading.Lock()
         self.truth: list[dict] = []
@@ -108,34 +115,49 @@ class EmulatedRobot:
         os.set_blocking(master, False)  # a full pty (nobody reading) drops frames, as a radio would
         self.master, self.slave_fd, self.port = master, slave, os.ttyname(slave)
         self.host_frames = Decoder()  # what the host asks, read for the ground truth's bookkeeping
+        self.robot_frames = Decoder()  # what the robot answers, read for the replies the host waits for
+        self.received = self.sent = 0  # bytes over the pty, both ways, since the emulator began
+        # The lock-step host: its pid, and the byte counts when it attached (it counts from 0).
+        self._host_pid, self._gone_pid, self._alive_at = 0, 0, 0.0
+        self._received_base = self._sent_base = 0
+        self._reply_end = 0  # sent bytes up to the end of the newest reply, counted for the host
+        self._bytes_due_since: float | None = None
+
+    @property
+    def sim_time(self) -> float:
+        return self.sim_us / 1e6
 
     # Serial side ----------------------------------------------------------------------
     def send(self, data: bytes) -> None:
         if not data or self.faults.active("drop"):
             return  # the radio link is gone, both ways
+        answers = any(
+            m.type is Type.VERSION or m.type in (Type.ACK, Type.NACK) and m.values[0] != Type.HEARTBEAT
+            for m in self.robot_frames.feed(data)  # the heartbeat's own thread does not wait for its ack
+        )
         frame = bytearray(data)
         if self.faults.active("corrupt") and len(frame) > 3:
             frame[1] ^= 0x5A  # a flipped byte: the host's CRC rejects the frame
         with contextlib.suppress(OSError):  # includes BlockingIOError: the frame is lost
-            os.write(self.master, bytes(frame))
+            self.sent += os.write(self.master, bytes(frame))
+        self.clock.sent(self.sent - self._sent_base)
+        if answers:
+            self._reply_end = self.sent - self._sent_base
 
-    def serial_loop(self) -> None:
+    def read_host(self) -> None:
+        """Every byte the pty holds, to the firmware now (unless the link is out)."""
         while True:
             try:
                 data = os.read(self.master, 512)
-            except BlockingIOError:
-                time.sleep(0.002)
-                continue
-            except OSError:
-                time.sleep(0.05)
-                continue
+            except OSError:  # includes BlockingIOError: nothing more now
+                return
+            self.received += len(data)
+            self.started = True
             if self.faults.active("silence") or self.faults.active("drop"):
                 continue  # the radio link is out: nothing gets through
-            with self.lock:
-                for message in self.host_frames.feed(data):
-                    self.keep_books(message)
-                self.send(self.firmware.receive(data))
-                self._host_wrote = True
+            for message in self.host_frames.feed(data):
+                self.keep_books(message)
+            self.send(self.firmware.receive(data))
 
     def keep_books(self, m: Message) -> None:
         """A run starts at START and ends at STOP / ESTOP, before the robot acknowledges. A
@@ -209,43 +231,97 @@ class EmulatedRobot:
             )
             self.truth.append(run)
 
-    def held(self) -> bool:
-        """Wait for the host: it is on the clock, alive, and ``LEAD_S`` behind. What it just
-        wrote is delivered first (an ESTOP before it exits, say)."""
-        host = self.clock.host_time()
-        if host is None or self._host_wrote or self.faults.any():  # a stalled camera: the host can only time out
+    # Lock-step ------------------------------------------------------------------------
+    def lock_step_host(self) -> HostView | None:
+        """The host on the clock, if one is attached and its process is alive. A new one
+        starts its byte counts at 0 (and starts the simulated time, if it is the first)."""
+        host = self.clock.host()
+        if host is None or host.pid == self._gone_pid:
+            return None
+        if host.pid != self._host_pid or time.monotonic() - self._alive_at > ALIVE_CHECK_S:
+            if not alive(host.pid):
+                self._gone_pid = host.pid
+                return None
+            self._alive_at = time.monotonic()
+        if host.pid != self._host_pid:
+            self._host_pid, self.started = host.pid, True
+            self._received_base, self._sent_base, self._reply_end = self.received, self.sent, 0
+            self.clock.sent(0)
+        return host
+
+    def bytes_due(self, host: HostView) -> bool:
+        """The host wrote bytes the pty has not handed over yet: the tick waits for them (for
+        ``SETTLE_S`` at most; bytes that do not come are given up on)."""
+        if self.received - self._received_base >= host.wrote:
+            self._bytes_due_since = None
             return False
-        # A host slower than the wall clock (a busy machine) still beats at every wait, while
-        # the time it has caught up to may stand for many of its ticks (an ack's timeout
-        # reached ahead): only a heartbeat that stands still means the host is gone.
-        beats = self.clock.host_beats()
-        if beats != self._host_beats:
-            self._host_beats, self._host_beat_at = beats, time.monotonic()
-        return self.sim_time >= host + LEAD_S and time.monotonic() - self._host_beat_at < FREE_AFTER_S
+        now = time.monotonic()
+        self._bytes_due_since = self._bytes_due_since or now
+        if now - self._bytes_due_since > SETTLE_S:
+            self._received_base = self.received - host.wrote
+            return False
+        return True
+
+    def stops_for(self, host: HostView) -> bool:
+        """Past the host's limit, or a reply out that the host had not seen at its report."""
+        return self.sim_us > host.limit_us or self._reply_end > host.rx
+
+    def stop(self, host: HostView) -> None:
+        """A frame of now (unless the camera is stalled), then the stop for this report."""
+        self.draw()
+        self.clock.hold(host.report)
+
+    def draw(self) -> None:
+        """A camera frame of now, unless there is one already or the camera is stalled."""
+        if self.camera is None or self.frame_us >= self.sim_us or self.faults.active("stall"):
+            return
+        self.camera.draw(self.sim_us)
+        self.frame_us = self.sim_us
+        self.clock.frame(self.sim_us)
+
+    def tick(self) -> None:
+        self.send(self.firmware.tick(CONTROL_DT))
+        # On the trip only: the AVR's state comes with its next STATUS, so it may still
+        # say WATCHDOG just after the host's START of the next run.
+        tripped = self.firmware.state is State.WATCHDOG and self._last_state is not State.WATCHDOG
+        self._last_state = self.firmware.state
+        if tripped and self._run is not None:
+            self.end_run()  # back at the start for the next run
+        self.backend.apply(ControlCommand(self.firmware.targets, 0.0))  # the body needs no error
+        # Under the lock: the HTTP thread reads the truth, and the body must not be reset
+        # while it steps (that crashed the emulator: a segfault in libmujoco).
+        self.obs = self.backend.advance(CONTROL_DT)
+        self.track_run()
+        self.sim_us += CONTROL_DT_US
+        self.clock.publish(self.sim_us)
 
     def control_loop(self) -> None:
-        next_tick = time.monotonic()
+        """Forever: the host's bytes in, then a tick, a stop for the host, or a wait."""
+        pace = time.monotonic()
         while True:
-            if self.held():
-                time.sleep(0.001)
-                next_tick = time.monotonic()  # no catching up on the wall clock after a wait
-                continue
-            next_tick += CONTROL_DT
             with self.lock:
-                self.send(self.firmware.tick(CONTROL_DT))
-                self._host_wrote = False
-                # On the trip only: the AVR's state comes with its next STATUS, so it may still
-                # say WATCHDOG just after the host's START of the next run.
-                tripped = self.firmware.state is State.WATCHDOG and self._last_state is not State.WATCHDOG
-                self._last_state = self.firmware.state
-                if tripped and self._run is not None:
-                    self.end_run()  # back at the start for the next run
-                self.backend.apply(ControlCommand(self.firmware.targets, 0.0))  # the body needs no error
-                # Under the lock: the serial thread resets the same MuJoCo data on STOP, and
-                # stepping while it resets crashed the emulator (a segfault in libmujoco).
-                self.obs = self.backend.advance(CONTROL_DT)
-                self.track_run()
-                self.sim_time += CONTROL_DT
-                self.clock.publish(self.sim_time)
-            # Behind the wall clock (a busy machine): go on at once, both clocks stay together.
-            time.sleep(max(0.0, next_tick - time.monotonic()))
+                self.read_host()
+                host = self.lock_step_host()
+                if host is not None and self.bytes_due(host):
+                    step = "wait"
+                elif host is not None and self.stops_for(host):
+                    self.stop(host)
+                    step = "wait"
+                elif not self.started:
+                    self.draw()  # the stream's first frame, at 0
+                    step = "wait"
+                else:
+                    self.tick()
+                    step = "tick"
+                    if host is None and self.sim_us % FREE_FRAME_US < CONTROL_DT_US:
+                        self.draw()  # running free: the camera's own frame rate
+            if step == "wait":
+                time.sleep(POLL_S)
+                pace = time.monotonic()  # no catching up on the wall clock after a wait
+                continue
+            speed = self.speed if host is not None else 1.0  # with no host on the clock: the wall's pace
+            if speed > 0:
+                pace += CONTROL_DT / speed
+                # Behind the wall clock (a busy machine): go on at once, both clocks stay together.
+                time.sleep(max(0.0, pace - time.monotonic()))
+                pace = max(pace, time.monotonic() - CONTROL_DT)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import secrets
 import threading
 import time
 from collections.abc import Callable
@@ -32,8 +31,8 @@ from allibot.core.errors import BackendFault
 from allibot.hardware.protocol import VERSION, WATCHDOG_S, Decoder, Message, Nack, Type
 
 HEARTBEAT_S = WATCHDOG_S / 5  # on the link's clock: a few may be lost before the robot lets go
-# Wall s between two looks at the time since the last frame: the robot's clock runs no
-# faster than the wall clock, so this checks well inside every HEARTBEAT_S.
+# Wall s between two looks at the time since the last frame: well inside every HEARTBEAT_S.
+# In lock-step the waits beat instead (``WallClock.every_wait``).
 HEARTBEAT_POLL_S = 0.02
 # pyserial's words when select saw bytes that read then did not get: another program
 # reading the same port took them (or a device was unplugged).
@@ -70,7 +69,7 @@ class SerialLink:
         self._replies: dict[tuple[int, int], Message] = {}
         self._replies_lock = threading.Lock()
         self._seq = 0
-        self.session = secrets.randbits(32)  # in every frame sent: the robot tells hosts apart by it
+        self.session = self.clock.session()  # in every frame sent: the robot tells hosts apart by it
         self._sent_at = self.clock.now()  # when the last frame went out, on the link's clock
         self._closed = False
         self.status: Message | None = None
@@ -81,6 +80,7 @@ class SerialLink:
         self._reader = threading.Thread(target=self._read_loop, name="allibot-serial", daemon=True)
         self._reader.start()
         self._heartbeat = threading.Thread(target=self._heartbeat_loop, name="allibot-heartbeat", daemon=True)
+        self._beating = False
 
     # ----------------------------------------------------------------------------------
     def _open(self) -> None:
@@ -115,7 +115,8 @@ class SerialLink:
         while not self._closed:
             try:
                 port = self._serial
-                data = port.read(256) if port is not None else b""
+                # What is there, or the next byte: a reply is dispatched as soon as it is here.
+                data = port.read(port.in_waiting or 1) if port is not None else b""
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 if self._closed:
                     return
@@ -132,6 +133,7 @@ class SerialLink:
                 continue
             for message in decoder.feed(data):
                 self._dispatch(message)
+            self.clock.received(len(data))  # after the dispatch: counted bytes are in hand
 
     def _dispatch(self, message: Message) -> None:
         if message.version != VERSION:
@@ -164,6 +166,7 @@ class SerialLink:
                     if self._serial is None:
                         raise serial.SerialException("closed")
                     self._serial.write(frame)
+                    self.clock.wrote(len(frame))
                 self._sent_at = self.clock.now()
                 return
             except (serial.SerialException, OSError):
@@ -211,17 +214,24 @@ class SerialLink:
                     raise
                 self.clock.sleep(self.ack_timeout_s)
                 continue
-            if reply.values[0] == VERSION and not self._heartbeat.is_alive():
-                self._heartbeat.start()
+            if reply.values[0] == VERSION and not self._beating:
+                self._beating = True
+                if self.clock.lock_step:  # beat at its waits: the same simulated times every run
+                    self.clock.every_wait(self._beat_if_due)
+                else:
+                    self._heartbeat.start()
             return reply
 
     def _heartbeat_loop(self) -> None:
         while not self._closed:
             time.sleep(HEARTBEAT_POLL_S)
-            if self.clock.now() - self._sent_at >= HEARTBEAT_S:
-                # seq 0, not the next one: that belongs to the thread that waits for its reply
-                with contextlib.suppress(LinkError):  # a dropped link: the reader reopens it
-                    self.send(Message(Type.HEARTBEAT))
+            self._beat_if_due()
+
+    def _beat_if_due(self) -> None:
+        if not self._closed and self.clock.now() - self._sent_at >= HEARTBEAT_S:
+            # seq 0, not the next one: that belongs to the thread that waits for its reply
+            with contextlib.suppress(LinkError):  # a dropped link: the reader reopens it
+                self.send(Message(Type.HEARTBEAT))
 
     def close(self) -> None:
         self._closed = True

@@ -1,13 +1,15 @@
-"""OpenCV capture on its own thread: the loop always gets the newest frame, and knows its age.
+"""The camera on its own thread: the loop always gets the newest frame, and knows its age.
 
-``source`` is a device index (``0``), a video file, or a stream URL (the emulator's MJPEG
-stream). ``latest()`` returns the newest frame with the time it was read on ``clock``
-(the wall clock, or the emulator's simulated time); a camera that stopped delivering is
-noticed by that age, not by a hang.
+``source`` is a device index (``0``), a video file, or a stream URL: an HTTP MJPEG stream
+(the emulator's) is read by ``mjpeg.py``, anything else by OpenCV. ``latest()`` returns the
+newest frame with its timestamp on ``clock``: when it was read on the wall clock, or, on
+the emulator's clock, the simulated time the stream names for it. A camera that stopped
+delivering is noticed by that age, not by a hang.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 
@@ -16,6 +18,9 @@ import numpy as np
 
 from allibot.core.clock import WallClock
 from allibot.core.errors import BackendFault
+from allibot.vision.mjpeg import MjpegStream, NotMjpeg
+
+READ_TIMEOUT_S = 5.0  # wall s an HTTP stream may stay silent before it is opened again
 
 
 class CameraError(BackendFault):
@@ -26,11 +31,13 @@ class Camera:
     def __init__(self, source: int | str, open_timeout_s: float = 10.0, clock: WallClock | None = None) -> None:
         self.clock = clock or WallClock()
         self.source = int(source) if isinstance(source, str) and source.isdigit() else source
-        self._capture = cv2.VideoCapture(self.source)
-        if not self._capture.isOpened():
-            raise CameraError(f"backend.camera: cannot open '{source}'")
-        self._frame: np.ndarray | None = None
-        self._stamp = 0.0
+        self._capture: cv2.VideoCapture | None = None
+        self._stream = self._open_stream()
+        if self._stream is None:
+            self._capture = cv2.VideoCapture(self.source)
+            if not self._capture.isOpened():
+                raise CameraError(f"backend.camera: cannot open '{source}'")
+        self._newest: tuple[np.ndarray | None, float] = (None, 0.0)
         self.frames = 0
         self._ready = threading.Event()
         self._stop = threading.Event()
@@ -40,19 +47,50 @@ class Camera:
             self.close()
             raise CameraError(f"backend.camera: no frame from '{source}' within {open_timeout_s:g} s")
 
+    def _open_stream(self) -> MjpegStream | None:
+        """An HTTP MJPEG stream, read by ``MjpegStream``; None for any other source."""
+        if not (isinstance(self.source, str) and self.source.startswith(("http://", "https://"))):
+            return None
+        try:
+            return MjpegStream(self.source, READ_TIMEOUT_S)
+        except NotMjpeg:
+            return None
+        except OSError as exc:
+            raise CameraError(f"backend.camera: cannot open '{self.source}' ({exc})") from None
+
+    def _read(self) -> tuple[np.ndarray, float | None] | None:
+        """The next frame and the time its stream names, if any; None when there is none yet."""
+        if self._capture is not None:
+            ok, frame = self._capture.read()
+            return (frame, None) if ok else None
+        try:
+            assert self._stream is not None
+            return self._stream.read()
+        except OSError:  # the stream ended or went silent: open it again
+            with contextlib.suppress(CameraError):
+                self._stream = self._open_stream()
+            return None
+
+    @property
+    def _stamp(self) -> float:
+        return self._newest[1]
+
     def _run(self) -> None:
         while not self._stop.is_set():
-            ok, frame = self._capture.read()
-            if not ok:
+            read = self._read()
+            if read is None:
                 time.sleep(0.01)
                 continue
-            self._frame, self._stamp = frame, self.clock.now()
+            frame, named = read
+            stamp = self.clock.stamp(named)
+            self._newest = (frame, stamp)
             self.frames += 1
+            self.clock.frame_arrived(stamp)
             self._ready.set()
 
     def latest(self, max_age_s: float = 0.5) -> tuple[np.ndarray, float]:
         """The newest frame and its timestamp; ``CameraError`` when it is older than ``max_age_s``."""
-        frame, stamp = self._frame, self._stamp
+        frame, stamp = self._newest
         if frame is None or self.clock.now() - stamp > max_age_s:
             raise CameraError(f"camera stalled: no new frame for {self.clock.now() - stamp:.1f} s")
         return frame, stamp
@@ -63,5 +101,9 @@ class Camera:
 
     def close(self) -> None:
         self._stop.set()
+        if self._stream is not None:
+            with contextlib.suppress(OSError):
+                self._stream.close()
         self._thread.join(timeout=2.0)
-        self._capture.release()
+        if self._capture is not None:
+            self._capture.release()

@@ -16,6 +16,9 @@ using namespace allibot;
 const long kBaud = 57600;
 const unsigned long kWatchdogMs = 500;     // no frame for this long: safe pose, and the robot is free
 const unsigned long kStatusPeriodMs = 100;
+// A new pose once per servo frame (servo_pulses.h's kFramePeriodUs), the pulses taking a
+// new width only at a frame's start, and at once when new steering arrives.
+const unsigned long kPosePeriodMs = 20;
 const uint16_t kFirmwareVersion = 3;
 // Servo pins in joint order (body head, torso, tail 2, tail 1; hips 1-4; knees 1-4).
 const uint8_t kPins[kJoints] = {2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, A0};
@@ -35,6 +38,8 @@ unsigned long last_error_stamp_ms = 0;  // the camera timestamp of the last erro
 uint8_t state = 0;  // 0 idle, 1 running, 2 stopped, 3 e-stopped, 4 watchdog
 uint8_t watchdog_trips = 0;
 unsigned long started_ms = 0, last_rx_ms = 0, last_status_ms = 0;  // last_rx_ms: the session's last frame
+unsigned long last_pose_ms = 0;
+bool pose_due = false;  // the steering changed since the last pose
 bool bound = false;  // a session has held the robot (it still does while last_rx_ms is recent)
 uint32_t session = 0;
 float targets[kJoints];
@@ -95,7 +100,7 @@ void handle(const Frame& f) {
       steering.body_margin = f32(f.body + 53); steering.leg_margin = f32(f.body + 57);
       if (!(params.T > 0.0f) || gait_id > 1) { nack(f, kBadParameters); return; }
       ack(f); return;
-    case kStart: state = 1; started_ms = millis(); steering.reset(); ack(f); return;
+    case kStart: state = 1; started_ms = millis(); pose_due = true; steering.reset(); ack(f); return;
     case kStop: state = 2; safe_pose(); ack(f); return;
     case kEstop: state = 3; safe_pose(); ack(f); return;
     case kHeartbeat: ack(f); return;
@@ -106,11 +111,24 @@ void handle(const Frame& f) {
       float dt = steering.has_previous ? (stamp - last_error_stamp_ms) / 1000.0f : 0.0f;
       last_error_stamp_ms = stamp;
       steering.update(f32(f.body) * 180.0f / kPi, dt);
+      pose_due = true;
       return;
     }
     default: nack(f, kUnknownType);
   }
 }
+
+// Until the next interrupt (the millisecond tick, a byte in or out, a servo edge): nothing
+// the loop looks at changes before one. An idle AVR draws less, and simavr skips the cycles.
+#ifdef __AVR__
+#include <avr/sleep.h>
+void idle() {
+  set_sleep_mode(SLEEP_MODE_IDLE);
+  sleep_mode();
+}
+#else
+void idle() {}
+#endif
 
 void setup() {
   Serial.begin(kBaud);
@@ -132,7 +150,9 @@ void loop() {
     ++watchdog_trips;
     safe_pose();
   }
-  if (state == 1) {
+  if (state == 1 && (pose_due || now - last_pose_ms >= kPosePeriodMs)) {
+    last_pose_ms = now;
+    pose_due = false;
     float t = (now - started_ms) / 1000.0f, out[kJoints];
     if (gait_id == 0) trot(t, params, steering.body, steering.leg, out);
     else anguilliform(t, params, steering.body, out);
@@ -146,4 +166,5 @@ void loop() {
     for (int i = 0; i < kJoints; ++i) { int16_t c = (int16_t)(targets[i] * 100.0f); memcpy(b + 6 + 2 * i, &c, 2); }
     send(kStatus, 0, b, sizeof(b));
   }
+  idle();
 }

@@ -14,6 +14,7 @@
 // The pulse widths are the last complete pulse on each servo pin; a loop is the time
 // between two toggles of the loop marker pin (D13); the peak stack is read by painting
 // the free RAM before the first instruction and finding the deepest byte overwritten.
+#include <simavr/avr_extint.h>
 #include <simavr/avr_ioport.h>
 #include <simavr/avr_uart.h>
 #include <simavr/sim_avr.h>
@@ -77,6 +78,29 @@ static void quiet_logger(struct avr_t* avr, const int level, const char* format,
   if (level <= LOG_WARNING) vfprintf(stderr, format, ap);
 }
 
+static unsigned char queue[1 << 16];
+static size_t queue_head, queue_tail;
+static avr_cycle_count_t next_byte_at;
+static int feeding;
+static avr_irq_t* uart_in;
+
+// The next queued byte into UART0, one byte time after the last, on a cycle timer: a
+// sleeping AVR wakes for it at its time, as it would for a byte on the wire.
+static avr_cycle_count_t feed_uart(avr_t* avr, avr_cycle_count_t when, void* param) {
+  (void)param;
+  if (queue_head == queue_tail) {
+    feeding = 0;
+    return 0;
+  }
+  if (uart_full) return when + CYCLES_PER_BYTE;  // its receive buffer is full: the wire waits
+  avr_raise_irq(uart_in, queue[queue_head++ % sizeof(queue)]);
+  next_byte_at = when + CYCLES_PER_BYTE;
+  return next_byte_at;
+}
+
+// simavr's own sleep waits on the wall clock; here simulated time is the caller's to give.
+static void no_wall_sleep(avr_t* avr, avr_cycle_count_t how_long) { (void)avr, (void)how_long; }
+
 static int hex_value(int c) {
   if (c >= '0' && c <= '9') return c - '0';
   if (c >= 'a' && c <= 'f') return c - 'a' + 10;
@@ -103,6 +127,12 @@ int main(int argc, char** argv) {
   avr_init(avr);
   avr_load_firmware(avr, &firmware);
   avr->frequency = F_CPU;
+  avr->sleep = no_wall_sleep;
+  // INT0 and INT1 sit on servo pins D2 and D3, and the firmware enables neither; simavr
+  // would still poll a low pin every cycle for the level-triggered mode, which keeps a
+  // sleeping AVR from skipping ahead.
+  avr_extint_set_strict_lvl_trig(avr, 0, 0);
+  avr_extint_set_strict_lvl_trig(avr, 1, 0);
   unsigned long free_from = strtoul(argv[2], NULL, 0);
   for (unsigned long a = free_from; a <= avr->ramend; ++a) avr->data[a] = PAINT;
 
@@ -110,7 +140,7 @@ int main(int argc, char** argv) {
   avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &stdio_off);
   stdio_off &= ~AVR_UART_FLAG_STDIO;  // the bytes are the protocol's, not text for the console
   avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &stdio_off);
-  avr_irq_t* uart_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+  uart_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_uart_output, NULL);
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), on_uart_xoff, NULL);
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), on_uart_xon, NULL);
@@ -120,10 +150,8 @@ int main(int argc, char** argv) {
   }
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 5), on_loop_marker, NULL);
 
-  static unsigned char queue[1 << 16];
-  size_t queue_head = 0, queue_tail = 0;
-  avr_cycle_count_t next_byte_at = 0;
   static char line[1 << 17];
+  avr_cycle_count_t until = avr->cycle;
   while (fgets(line, sizeof(line), stdin)) {
     unsigned long us;
     char* hex = line;
@@ -137,12 +165,14 @@ int main(int argc, char** argv) {
       if (queue_tail - queue_head >= sizeof(queue)) break;  // more than the wire can hold: lost
       queue[queue_tail++ % sizeof(queue)] = (unsigned char)(hex_value(hex[0]) * 16 + hex_value(hex[1]));
     }
-    avr_cycle_count_t until = avr->cycle + (avr_cycle_count_t)us * (F_CPU / 1000000u);
+    if (queue_head != queue_tail && !feeding) {
+      feeding = 1;
+      avr_cycle_count_t at = next_byte_at > avr->cycle ? next_byte_at - avr->cycle : 1;
+      avr_cycle_timer_register(avr, at, feed_uart, NULL);
+    }
+    // From where the last step was to end, not where it did: a sleep may run past it.
+    until += (avr_cycle_count_t)us * (F_CPU / 1000000u);
     while (avr->cycle < until) {
-      if (queue_head != queue_tail && avr->cycle >= next_byte_at && !uart_full) {
-        avr_raise_irq(uart_in, queue[queue_head++ % sizeof(queue)]);
-        next_byte_at = avr->cycle + CYCLES_PER_BYTE;
-      }
       int state = avr_run(avr);
       if (state == cpu_Done || state == cpu_Crashed) {
         fprintf(stderr, "allibot_sim: error: the firmware stopped (state %d)\n", state);
