@@ -13,15 +13,18 @@ from pathlib import Path
 
 from tests.allibot_cli import ROOT
 
+GOAL = 0.4  # m: the tests' course, runs of about 8 s
+
 
 @contextlib.contextmanager
-def emulator_process(folder: Path, firmware: str, goal_m: float) -> Iterator[dict[str, str]]:
-    """The emulator with ``--firmware firmware``; yields what it printed (serial, camera,
-    floor_map, clock), its HTTP base (``http``) and its stderr's file (``log``)."""
+def emulator_process(folder: Path, firmware: str, goal_m: float, speed: float = 1.0) -> Iterator[dict[str, str]]:
+    """The emulator with ``--firmware firmware --speed speed``; yields what it printed (serial,
+    camera, floor_map, clock), its HTTP base (``http``) and its stderr's file (``log``)."""
     floor_map = folder / "floor_map.json"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     log = (folder / "emulator.log").open("w")  # a file, not a pipe: a full pipe would block the emulator
     command = [sys.executable, "-m", "allibot.emulator", "--firmware", firmware, "--goal", str(goal_m)]
+    command += ["--speed", str(speed)]
     proc = subprocess.Popen(
         [*command, "--floor-map", str(floor_map)], stdout=subprocess.PIPE, stderr=log, text=True, env=env
     )
@@ -56,3 +59,21 @@ def backend_overrides(emulator: dict[str, str]) -> list[str]:
         f"backend.clock={emulator['clock']}",
         "backend.interactive=false",
     ]
+
+
+def robot_args(emu: dict[str, str], tmp_path: Path, *extra: str) -> list[str]:
+    """An allibot command line on this emulator, on the tests' course, its run folder in ``tmp_path``."""
+    return [
+        *backend_overrides(emu),
+        f"task.goal_distance_m={GOAL}",
+        "task.timeout_s=40",
+        *extra,
+        f"hydra.run.dir={tmp_path / 'run'}",
+    ]
+
+
+def fault_in_next_run(emu: dict[str, str], kind: str, seconds: float, after_start_s: float = 1.5) -> None:
+    """The fault from ``after_start_s`` simulated seconds into the next run: the same point of
+    the run however busy the machine is (a wall-clock trigger fell elsewhere under load)."""
+    url = f"{emu['http']}/fault?kind={kind}&seconds={seconds}&after_start={after_start_s}"
+    urllib.request.urlopen(url, timeout=30).read()

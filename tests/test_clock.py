@@ -1,73 +1,186 @@
-"""allibot.core.clock: the emulator's clock file read by the host, the host's progress read by the emulator."""
+"""allibot.core.clock: lock-step between a host and an emulator through the clock file.
+
+The emulator here is a few lines written from the protocol in the clock module's
+docstring, not the real one: it ticks by 20 ms while its time is at most the host's
+limit, stops after a reply the host had not seen, and says where it stopped.
+"""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
 import time
+from collections.abc import Callable
 
 from allibot.core import clock
-from allibot.core.clock import ClockFile, SharedClock
+from allibot.core.clock import ClockFile, SharedClock, Slot, alive, read_slot
+
+TICK_US = 20_000
 
 
-def test_the_host_reads_the_simulated_time_and_the_emulator_reads_how_far_the_host_got(tmp_path):
-    emulator = ClockFile(tmp_path / "clock")
-    host = SharedClock(tmp_path / "clock")
-    assert emulator.host_time() is None  # no host on this clock yet: the emulator keeps the wall clock
-    emulator.publish(12.34)
-    assert host.now() == 12.34
-    host.caught_up(12.5)
-    host.caught_up(12.4)  # another thread, less far: the furthest stands
-    assert emulator.host_time() == 12.5
+class ToyEmulator:
+    """Ticks in a thread once a host is attached; ``on_tick(sim_us)`` may return a number of
+    bytes it sends, a reply."""
+
+    def __init__(self, path, on_tick: Callable[[int], int] = lambda sim_us: 0) -> None:
+        self.file, self.on_tick = ClockFile(path), on_tick
+        self.sim_us, self.sent, self.reply_end, self.stop = 0, 0, 0, threading.Event()
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            host = self.file.host()
+            if host is None:  # no host yet: the time stands at 0
+                time.sleep(0.0005)
+            elif self.sim_us <= host.limit_us and self.reply_end <= host.rx:
+                self.sim_us += TICK_US
+                self.file.publish(self.sim_us)
+                sent = self.on_tick(self.sim_us)
+                if sent:
+                    self.sent += sent
+                    self.reply_end = self.sent
+                    self.file.sent(self.sent)
+            else:
+                self.file.hold(host.report)
+                time.sleep(0.0005)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join()
 
 
-def test_a_wait_on_a_clock_that_stands_still_gives_up_instead_of_hanging(tmp_path):
-    ClockFile(tmp_path / "clock").publish(3.0)  # an emulator that died at 3 s
+def test_a_wait_ends_at_the_first_tick_past_its_limit_and_the_time_then_stands(tmp_path):
+    emulator = ToyEmulator(tmp_path / "clock")
+    try:
+        host = SharedClock(tmp_path / "clock")
+        attached_at = host.now()
+        time.sleep(0.2)
+        assert host.now() == attached_at  # attached: it stops where it is, and waits
+        host.sleep(0.05)
+        assert round(host.now() - attached_at, 6) == 0.06  # 0.05 s is not a tick: the next one
+        host.sleep(0.04)
+        assert round(host.now() - attached_at, 6) == 0.06 + 0.06  # 0.04 s ends on a tick: one past it
+        time.sleep(0.2)
+        assert round(host.now() - attached_at, 6) == 0.12
+    finally:
+        emulator.close()
+
+
+def test_a_reply_stops_the_emulator_until_the_host_has_it_in_hand(tmp_path):
+    """The reply goes out at 0.3 s, the bytes arrive late: the wait still ends at 0.3 s, not at its
+    limit, with the bytes in hand."""
+    arrived = threading.Event()
+
+    def reply_at_300_ms(sim_us: int) -> int:
+        if sim_us == 300_000:
+            threading.Timer(0.3, lambda: (host.received(5), arrived.set())).start()
+            return 5
+        return 0
+
+    emulator = ToyEmulator(tmp_path / "clock", reply_at_300_ms)
+    try:
+        host = SharedClock(tmp_path / "clock")
+        assert host.wait_until(arrived.is_set, timeout_s=2.0)
+        assert host.now() == 0.3
+        assert read_slot(host._map, Slot.HOST_RX) == 0  # it stopped for the report made before the reply
+    finally:
+        emulator.close()
+
+
+def test_bytes_that_never_arrive_are_given_up_on_after_the_settle_time(tmp_path, monkeypatch):
+    monkeypatch.setattr(clock, "SETTLE_S", 0.2)
+    emulator = ToyEmulator(tmp_path / "clock", lambda sim_us: 7 if sim_us == 100_000 else 0)  # 7 bytes lost
+    try:
+        host = SharedClock(tmp_path / "clock")
+        started = time.monotonic()
+        assert host.wait_until(lambda: False, timeout_s=0.2) is False
+        assert time.monotonic() - started >= 0.2 and round(host.now(), 6) == 0.22  # it went on past the loss
+        host.sleep(0.1)  # and does not wait for those bytes again
+        assert round(host.now(), 6) == 0.34
+    finally:
+        emulator.close()
+
+
+def test_a_wait_on_an_emulator_that_never_stops_for_it_gives_up_instead_of_hanging(tmp_path):
+    ClockFile(tmp_path / "clock").publish(3_000_000)  # an emulator that died at 3 s
     host = SharedClock(tmp_path / "clock", frozen_after_s=0.3)
     started = time.monotonic()
     assert host.wait_until(lambda: False, timeout_s=1.0) is False
-    assert time.monotonic() - started >= 0.3
+    assert time.monotonic() - started >= 0.3 and host.now() == 3.0
 
 
-def test_every_wait_beats_whether_or_not_the_host_got_further_and_a_new_host_beats_on(tmp_path):
+def test_the_host_attaches_by_its_pid_detaches_on_close_and_each_host_has_its_own_session(tmp_path):
     emulator = ClockFile(tmp_path / "clock")
-    host = SharedClock(tmp_path / "clock")
-    assert emulator.host_beats() == 0
-    host.caught_up(5.0)
-    host.caught_up(1.0)  # no further: a slow host working through a lead it said it could take
-    assert emulator.host_time() == 5.0 and emulator.host_beats() == 2
-    emulator.publish(1.0)
-    assert host.wait_until(lambda: True, timeout_s=0.5)  # a wait says how far, and beats
-    assert emulator.host_time() == 5.0 and emulator.host_beats() == 3
-    SharedClock(tmp_path / "clock").caught_up(0.1)  # the next host on this emulator
-    assert emulator.host_beats() == 4
+    assert emulator.host() is None
+    first = SharedClock(tmp_path / "clock", frozen_after_s=0.05)
+    assert emulator.host().pid == os.getpid()
+    first.detach()
+    assert emulator.host() is None
+    second = SharedClock(tmp_path / "clock", frozen_after_s=0.05)
+    assert second.session() != first.session()
+    # A fresh emulator sees the same sessions in the same order: a rerun sends the same bytes.
+    again = tmp_path / "again"
+    ClockFile(again)
+    assert SharedClock(again, frozen_after_s=0.05).session() == first.session()
 
 
-def test_threads_that_wait_at_once_never_move_the_host_time_or_the_beat_back(tmp_path, monkeypatch):
-    """The host's link and camera threads share one clock. What the emulator reads of the host's time
-    and heartbeat only ever grows, whichever thread writes: each write to the file is made slow here,
-    so that unguarded threads would land an older value after a newer one."""
-    ClockFile(tmp_path / "clock")  # the emulator's end makes the file
-    host = SharedClock(tmp_path / "clock")
-    pack_into, landed = clock.struct.pack_into, {clock.HOST_SLOT: [], clock.BEAT_SLOT: []}
+def test_a_process_is_alive_until_it_exits_even_unreaped():
+    child = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    assert alive(child.pid)
+    child.stdin.close()
+    deadline = time.monotonic() + 60
+    while alive(child.pid) and time.monotonic() < deadline:  # exited, a zombie until waited for
+        time.sleep(0.01)
+    assert not alive(child.pid) and child.poll() == 0
+    assert not alive(child.pid)
+
+
+def test_the_links_threads_count_every_byte_they_write(tmp_path, monkeypatch):
+    """The reader and the heartbeat both write: what the emulator reads only ever grows and
+    ends at the sum, each write to the file made slow so that unguarded threads would land an
+    older count after a newer one."""
+    ClockFile(tmp_path / "clock")
+    host = SharedClock(tmp_path / "clock", frozen_after_s=0.05)
+    pack_into, landed = clock.struct.pack_into, []
 
     def slow_pack_into(fmt, buffer, offset, value):
         time.sleep(0.001)
         pack_into(fmt, buffer, offset, value)
-        landed[offset].append(value)
+        if offset == 8 * Slot.HOST_WROTE:
+            landed.append(value)
 
     monkeypatch.setattr(clock.struct, "pack_into", slow_pack_into)
     threads, calls = 4, 25
-
-    def report(k: int) -> None:
-        for n in range(calls):
-            host.caught_up((n * threads + k) / 1e3)
-
-    workers = [threading.Thread(target=report, args=(k,)) for k in range(threads)]
+    workers = [threading.Thread(target=lambda: [host.wrote(3) for _ in range(calls)]) for _ in range(threads)]
     for worker in workers:
         worker.start()
     for worker in workers:
         worker.join()
     monkeypatch.undo()
-    beats, host_us = landed[clock.BEAT_SLOT], landed[clock.HOST_SLOT]
-    assert beats == sorted(beats) and beats[-1] == threads * calls
-    assert host_us == sorted(host_us) and host_us[-1] == (calls * threads - 1) * 1000
+    assert landed == sorted(landed) and landed[-1] == 3 * threads * calls
+
+
+def test_a_second_host_only_reads_the_time_while_the_first_holds_the_emulator(tmp_path):
+    ClockFile(tmp_path / "clock")
+    attach = f"from allibot.core.clock import SharedClock; SharedClock({str(tmp_path / 'clock')!r}, 0.05)"
+    first = subprocess.Popen(
+        [sys.executable, "-c", f"{attach}; print(1, flush=True); input()"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert first.stdout.readline().strip() == "1"
+        second = SharedClock(tmp_path / "clock", frozen_after_s=0.05)
+        assert not second.lock_step
+        second.wrote(10)
+        second.detach()
+        assert read_slot(second._map, Slot.HOST_PID) == first.pid  # the first still holds it
+        assert read_slot(second._map, Slot.HOST_WROTE) == 0
+    finally:
+        first.kill()
+        first.wait()
+    assert SharedClock(tmp_path / "clock", frozen_after_s=0.05).lock_step  # the first is gone: it is free

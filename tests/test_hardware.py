@@ -1,7 +1,8 @@
 """backend=robot against the emulator: a real pty, a real MJPEG stream, real OpenCV; faults end runs cleanly.
 
 Every test runs against the Python mirror of the firmware and against the built firmware
-in simavr (``--firmware avr``); the host runs on the emulator's clock (lock-step).
+in simavr (``--firmware avr``); the host runs on the emulator's clock (lock-step), and the
+emulator as fast as the host goes (``--speed 0``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import sys
 import threading
 import time
 import tty
-import urllib.request
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -31,13 +31,12 @@ from allibot.config.validate import warnings_for
 from allibot.core.clock import SharedClock
 from allibot.core.interfaces import Observation
 from allibot.emulator.firmware import MirrorFirmware
-from allibot.emulator.robot import CONTROL_DT, FREE_AFTER_S, LEAD_S, EmulatedRobot
+from allibot.emulator.robot import CONTROL_DT, EmulatedRobot
 from allibot.hardware.protocol import VERSION, Decoder, Message, Nack, Type
 from allibot.robot.geometry import build_geometry
 from tests.allibot_cli import ROOT, allibot, mlflow_runs, python, read_record, start, succeed, with_ctrl_c
-from tests.emulator_process import backend_overrides, emulator_process, truth
+from tests.emulator_process import GOAL, backend_overrides, emulator_process, fault_in_next_run, robot_args, truth
 
-GOAL = 0.4
 FLOCK_IGNORED = Path(__file__).with_name("flock_ignored.py")
 RADIUS = 0.05  # task.acceptance_radius_m, the host's and the emulator's default
 # The camera's error on the marker centroid, on the floor (docs/hardware.md, section 8): the
@@ -61,25 +60,8 @@ def assert_reached_at_the_true_speed(camera_speed_cm_s: float, true_run: dict) -
 
 @pytest.fixture(scope="module", params=["mirror", "avr"])
 def emulator(request, tmp_path_factory):
-    with emulator_process(tmp_path_factory.mktemp("emulator"), request.param, GOAL) as info:
+    with emulator_process(tmp_path_factory.mktemp("emulator"), request.param, GOAL, speed=0) as info:
         yield info
-
-
-def robot_args(emu, tmp_path, *extra):
-    return [
-        *backend_overrides(emu),
-        f"task.goal_distance_m={GOAL}",
-        "task.timeout_s=40",
-        *extra,
-        f"hydra.run.dir={tmp_path / 'run'}",
-    ]
-
-
-def fault_in_next_run(emu, kind: str, seconds: float, after_start_s: float = 1.5) -> None:
-    """The fault from ``after_start_s`` simulated seconds into the next run: the same point of
-    the run however busy the machine is (a wall-clock trigger fell elsewhere under load)."""
-    url = f"{emu['http']}/fault?kind={kind}&seconds={seconds}&after_start={after_start_s}"
-    urllib.request.urlopen(url, timeout=30).read()
 
 
 def test_emulated_optimization_completes_and_camera_speeds_match_ground_truth(emulator, tmp_path):
@@ -321,7 +303,7 @@ def test_the_floor_maps_old_key_is_read_for_one_release_with_a_one_line_warning(
 
 @pytest.fixture(scope="module")
 def avr_emulator(tmp_path_factory):
-    with emulator_process(tmp_path_factory.mktemp("avr-emulator"), "avr", GOAL) as info:
+    with emulator_process(tmp_path_factory.mktemp("avr-emulator"), "avr", GOAL, speed=0) as info:
         yield info
 
 
@@ -426,23 +408,37 @@ def test_a_robot_of_the_old_protocol_is_refused_in_one_line(tmp_path):
     ]
 
 
-def test_the_emulator_waits_for_a_host_on_its_clock_that_falls_behind(emulator):
-    clock = SharedClock(emulator["clock"])
-    host_at = clock.now()
-    clock.caught_up(host_at)  # a host that got this far, then stopped to think
-    wait_for_simulated_time(clock, host_at + LEAD_S)
+def test_the_emulator_stands_still_for_its_host_and_runs_on_once_the_host_is_gone(emulator, tmp_path):
+    clock = SharedClock(emulator["clock"])  # a host attaches: the robot stops where it is
+    try:
+        held_at = clock.now()
+        time.sleep(0.5)
+        assert clock.now() == held_at  # a host that stopped to think is waited for, however long
+        clock.sleep(0.1)  # the host lets it run 0.1 s: it stops at the first tick past that
+        assert round(clock.now() - held_at, 6) == round(0.1 + CONTROL_DT, 6)
+        time.sleep(0.5)
+        assert round(clock.now() - held_at, 6) == round(0.1 + CONTROL_DT, 6)
+    finally:
+        clock.detach()  # the host lets the robot go: it keeps the wall clock again
+    wait_for_simulated_time(clock, held_at + 0.5)
+    # A host killed while it holds the robot: the emulator sees its process gone and runs on.
+    attach = (
+        f"from allibot.core.clock import SharedClock; SharedClock({emulator['clock']!r}); print(1, flush=True)"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", f"{attach}; input()"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert holder.stdout.readline().strip() == "1"
     held_at = clock.now()
-    time.sleep(1.0)
-    assert clock.now() == held_at <= host_at + LEAD_S + 2 * CONTROL_DT  # simulated time waits for it
-    clock.caught_up(held_at + 0.5)  # the host goes on (an ack's timeout ahead, say): so does the robot
-    wait_for_simulated_time(clock, held_at + 0.5 + LEAD_S)
-    # A slow host works through that lead: it waits at every tick without getting further than it
-    # said. It is alive, so the robot waits for it, for longer than a gone host is waited for.
-    beating_until = time.monotonic() + FREE_AFTER_S + 1.0
-    while time.monotonic() < beating_until:
-        clock.caught_up(held_at + 0.1)
-        time.sleep(0.1)
-    assert clock.now() <= held_at + 0.5 + LEAD_S + 2 * CONTROL_DT
+    time.sleep(0.3)
+    assert clock.now() == held_at
+    holder.kill()
+    holder.wait()
+    wait_for_simulated_time(clock, held_at + 0.5)
 
 
 def wait_for_simulated_time(clock: SharedClock, t: float) -> None:

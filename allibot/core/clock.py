@@ -123,7 +123,9 @@ class WallClock:
 class SharedClock(WallClock):
     """The emulator's simulated time, read from its clock file, in lock-step with it. An
     emulator that does not stop for a report within ``frozen_after_s`` wall seconds is
-    gone: the wait ends as a timeout, and the run fails with its reason, not hangs.
+    gone: the wait ends as a timeout, and the run fails with its reason, not hangs. While
+    another live host holds the emulator, this one only reads its time (``lock_step`` is
+    False): the robot refuses it, and the first host keeps the lock-step.
 
     ``sleep`` and ``wait_until`` are for one thread (the backend's); the hooks are
     thread-safe."""
@@ -144,19 +146,26 @@ class SharedClock(WallClock):
         self._frame_given_up_us = NOT_ATTACHED
         self._every_wait: list[Callable[[], None]] = []
         self._report = read_slot(self._map, Slot.REPORT)  # go on from an earlier host's count: any change is news
+        holder = read_slot(self._map, Slot.HOST_PID)
+        # Another live host holds this emulator: this one only reads its time (the robot will
+        # refuse it anyway), so as not to take the lock-step from under the first.
+        self.lock_step = self._attached = holder in (0, os.getpid()) or not alive(holder)
+        self._session = super().session()
+        if self._attached:
+            self._attach(frozen_after_s)
+            self._session = self._attach_report & 0xFFFFFFFF
+
+    def _attach(self, frozen_after_s: float) -> None:
         for slot, value in ((Slot.HOST_WROTE, 0), (Slot.HOST_RX, 0), (Slot.LIMIT_US, NOT_ATTACHED)):
             write_slot(self._map, slot, value)
-        self._attached = True
         self._tell(NOT_ATTACHED, 0)
         self._attach_report = self._report
-        write_slot(self._map, Slot.HOST_PID, os.getpid())  # attach: the emulator stops where it is
+        write_slot(self._map, Slot.HOST_PID, os.getpid())  # the emulator stops where it is
         asked_at = time.monotonic()
         while read_slot(self._map, Slot.HELD) != self._report and time.monotonic() - asked_at < frozen_after_s:
             time.sleep(POLL_S)
         # The frames drawn before this host came are not waited for: the stream's first is newer.
         self._frame_given_up_us = read_slot(self._map, Slot.FRAME_US)
-
-    lock_step = True
 
     def now(self) -> float:
         return read_slot(self._map, Slot.SIM_US) / 1e6
@@ -167,6 +176,8 @@ class SharedClock(WallClock):
         self._every_wait.append(call)
 
     def wait_until(self, condition: Callable[[], bool], timeout_s: float, at: float | None = None) -> bool:
+        if not self._attached:
+            return self._watch(condition, timeout_s)
         start = self.now()
         limit = start + timeout_s if at is None else at
         while True:
@@ -182,6 +193,20 @@ class SharedClock(WallClock):
             self._tell(round(max(limit, now) * 1e6), in_hand)
             if not self._settle():
                 return False  # the emulator is gone: a timeout, as on the wall clock
+
+    def _watch(self, condition: Callable[[], bool], timeout_s: float) -> bool:
+        """A wait of a host that does not hold the emulator: on its time, as it runs."""
+        start, seen, moved_at = self.now(), self.now(), time.monotonic()
+        while not condition():
+            now = self.now()
+            if now - start >= timeout_s:
+                return False
+            if now != seen:
+                seen, moved_at = now, time.monotonic()
+            elif time.monotonic() - moved_at > self.frozen_after_s:
+                return False
+            time.sleep(POLL_S)
+        return True
 
     def _tell(self, limit_us: int, in_hand: int) -> None:
         """A report: the emulator may run to ``limit_us``; the host holds ``in_hand`` bytes."""
@@ -215,7 +240,7 @@ class SharedClock(WallClock):
     def session(self) -> int:
         """The number of this host's attach, which no other host on this emulator has: the
         same sequence of hosts on a fresh emulator then sends the same bytes."""
-        return self._attach_report & 0xFFFFFFFF
+        return self._session
 
     def stamp(self, named: float | None) -> float:
         """On the emulator's clock, the simulated time the emulator drew the frame at."""
@@ -224,7 +249,8 @@ class SharedClock(WallClock):
     def wrote(self, nbytes: int) -> None:
         with self._lock:
             self._wrote += nbytes
-            write_slot(self._map, Slot.HOST_WROTE, self._wrote)
+            if self._attached:
+                write_slot(self._map, Slot.HOST_WROTE, self._wrote)
 
     def received(self, nbytes: int) -> None:
         with self._lock:

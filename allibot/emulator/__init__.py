@@ -11,10 +11,10 @@ When ready it prints ``serial: <path>``, ``camera: <url>``, ``floor_map: <file>`
 ``clock: <file>``: a host given ``backend.clock=<file>`` runs on the simulated clock, in
 lock-step with the emulator (``robot.py``), at most ``--speed`` times the wall clock (0:
 as fast as the host goes); without it the emulator keeps the wall clock.
-Faults for tests: ``GET /fault?kind=occlude|stall|silence|corrupt|drop&seconds=S`` (red
-marker hidden, camera frozen, nothing reaches the robot, the robot's frames corrupted,
-the radio link gone both ways), at once, or with ``&after_start=A`` from A simulated
-seconds into the next run.
+Faults for tests: ``GET /fault?kind=occlude|stall|silence|corrupt|truncate|drop&seconds=S``
+(red marker hidden, camera frozen, nothing reaches the robot, the robot's frames
+corrupted, cut off halfway, the radio link gone both ways), at once, or with
+``&after_start=A`` from A simulated seconds into the next run.
 Ground truth: ``GET /truth`` (the runs' true speeds, computed like the host's, and how
 close each came to the goal; docs/hardware.md).
 """

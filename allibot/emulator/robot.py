@@ -42,7 +42,7 @@ CONTROL_DT_US = 20_000  # simulated time is counted in whole µs: the same ticks
 CONTROL_DT = CONTROL_DT_US / 1e6
 FREE_FRAME_US = 1_000_000 // 30  # the camera's frame period when no host is on the clock
 ALIVE_CHECK_S = 0.05  # wall s between two looks at whether the host's process is still there
-FAULTS = ("occlude", "stall", "silence", "corrupt", "drop")
+FAULTS = ("occlude", "stall", "silence", "corrupt", "truncate", "drop")
 
 
 class Faults:
@@ -138,6 +138,8 @@ class EmulatedRobot:
         frame = bytearray(data)
         if self.faults.active("corrupt") and len(frame) > 3:
             frame[1] ^= 0x5A  # a flipped byte: the host's CRC rejects the frame
+        if self.faults.active("truncate"):
+            del frame[len(frame) // 2 :]  # cut off mid-frame: the host's decoder drops the rest
         with contextlib.suppress(OSError):  # includes BlockingIOError: the frame is lost
             self.sent += os.write(self.master, bytes(frame))
         self.clock.sent(self.sent - self._sent_base)
@@ -170,6 +172,8 @@ class EmulatedRobot:
                     flush=True,
                 )
             return
+        if m.type is Type.ERROR_ANGLE and self._run is not None and m.session not in self._run["sessions"]:
+            self._run["sessions"].append(m.session)
         if m.type is Type.SET_GAIT:
             self._steering = {name: gait_params(m)[1][name] for name in STEERING_FIELDS}
         elif m.type is Type.START:
@@ -181,6 +185,7 @@ class EmulatedRobot:
                 "closest_m": self.distance_to_goal(),
                 "closest_t": self.backend_time(),
                 "steering": self._steering,  # what the host sent: every gain reaches the robot
+                "sessions": [m.session],  # every session that sent this run's START or its error angles
             }
         elif m.type in (Type.STOP, Type.ESTOP):
             self.estops += m.type is Type.ESTOP

@@ -7,7 +7,7 @@ timeout; a dropped link is reopened, and only when that keeps failing does a cal
 ``LinkError``. One host per robot, twice over: the port is opened exclusively (an
 advisory ``flock``, pyserial's ``exclusive=True``, released when the process ends), and a
 second allibot on a port in use is refused with one line naming it (``PortInUse``); and
-every frame names this link's random session, which the robot holds to while it hears
+every frame names this link's session (random, ``WallClock.session``), which the robot holds to while it hears
 from it within its watchdog time, so a robot that another host holds is refused with one
 line too (``RobotInUse``, from ``hello``), whatever that host did about the lock. Once the
 robot accepted the session the link keeps it alive with a HEARTBEAT whenever it has sent
@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import select
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import replace
 
 import serial
+import serial.serialposix
 
 from allibot.core.clock import WallClock
 from allibot.core.errors import BackendFault
@@ -37,6 +39,7 @@ HEARTBEAT_POLL_S = 0.02
 # pyserial's words when select saw bytes that read then did not get: another program
 # reading the same port took them (or a device was unplugged).
 SHARED_READ = "multiple access on port"
+IN_USE = "backend.port: the robot on {port} is in use by another host (one host per robot)"
 
 
 class LinkError(BackendFault):
@@ -72,6 +75,7 @@ class SerialLink:
         self.session = self.clock.session()  # in every frame sent: the robot tells hosts apart by it
         self._sent_at = self.clock.now()  # when the last frame went out, on the link's clock
         self._closed = False
+        self._shared = False  # another program has read bytes off this port
         self.status: Message | None = None
         self.status_time = 0.0
         self.peer_version: int | None = None  # set when the robot's frames are of another protocol
@@ -115,8 +119,7 @@ class SerialLink:
         while not self._closed:
             try:
                 port = self._serial
-                # What is there, or the next byte: a reply is dispatched as soon as it is here.
-                data = port.read(port.in_waiting or 1) if port is not None else b""
+                data = self._read_some(port) if port is not None else b""
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 if self._closed:
                     return
@@ -124,6 +127,7 @@ class SerialLink:
                     # Another program read the bytes first: reopening would only flush what the
                     # port holds for both. A device that is truly gone fails the next write,
                     # which reopens it (the heartbeat writes, at the least).
+                    self._shared = True
                     time.sleep(HEARTBEAT_POLL_S)
                     continue
                 try:
@@ -134,6 +138,19 @@ class SerialLink:
             for message in decoder.feed(data):
                 self._dispatch(message)
             self.clock.received(len(data))  # after the dispatch: counted bytes are in hand
+
+    def _read_some(self, port: serial.SerialBase) -> bytes:
+        """What the port holds, as soon as it holds anything: a reply is dispatched at once.
+        Bytes that were there a moment before the read and are gone by it went to another
+        program reading this port (a second host)."""
+        if not isinstance(port, serial.serialposix.Serial):
+            return port.read(port.in_waiting or 1)
+        if not select.select([port.fd], [], [], 0.05)[0]:
+            return b""
+        data = port.read(port.in_waiting or 1)  # a port that hung up raises here
+        if not data:
+            self._shared = True
+        return data
 
     def _dispatch(self, message: Message) -> None:
         if message.version != VERSION:
@@ -177,7 +194,8 @@ class SerialLink:
     def request(self, message: Message) -> Message:
         """Send and wait for the reply (ACK / NACK, or VERSION for HELLO), resending every
         ``ack_timeout_s``: a radio link that drops out gets ``reconnect_s`` to come back. A
-        NACK IN_USE raises ``RobotInUse``."""
+        NACK IN_USE raises ``RobotInUse``, and so does no answer while another program reads
+        the port (it took the answers)."""
         key = (int(message.type), message.seq)
         deadline = self.clock.now() + max(self.reconnect_s, self.retries * self.ack_timeout_s)
         while self.clock.now() < deadline:
@@ -190,12 +208,12 @@ class SerialLink:
                 with self._replies_lock:
                     reply = self._replies.pop(key, None)
                 if reply is not None and reply.type is Type.NACK and reply.values[2] == Nack.IN_USE:
-                    raise RobotInUse(
-                        f"backend.port: the robot on {self.port} is in use by another host (one host per robot)"
-                    )
+                    raise RobotInUse(IN_USE.format(port=self.port))
                 if reply is not None:
                     return reply
                 raise LinkError(f"serial link: the robot on {self.port} speaks protocol {self.peer_version}")
+        if self._shared and self.status is not None:  # the robot talks, but another program took the answers
+            raise RobotInUse(IN_USE.format(port=self.port))
         raise LinkError(f"serial link: no answer to {message.type.name} from {self.port}")
 
     def hello(self) -> Message:

@@ -1,0 +1,60 @@
+"""The emulated hardware suite, this checkout against another, side by side.
+
+    python benchmarks/bench_hardware_suite.py --before DIR [--rounds 1] [--tests tests/test_hardware.py]
+
+Runs ``python -m pytest <tests>`` (its default options: both workers) from this checkout and
+from ``--before`` (for example ``git worktree add /tmp/before 01ca981``), alternating them
+``--rounds`` times so that a change in the machine's load falls on both, and prints each
+run's wall time, its pass count and the ratio before/this of the fastest rounds. A suite
+that does not pass is reported and stops the benchmark: a fast red suite proves nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from bench_parallel import ROOT, allibot_env
+
+
+def suite(source: Path, tests: str) -> tuple[float, str]:
+    """Wall s of ``pytest tests`` run from ``source``, and pytest's summary line."""
+    start = time.perf_counter()
+    out = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", tests],
+        cwd=source,
+        env=allibot_env(source),
+        capture_output=True,
+        text=True,
+    )
+    wall = time.perf_counter() - start
+    summary = next(
+        (line for line in reversed(out.stdout.splitlines()) if re.search(r"\d+ (passed|failed)", line)), ""
+    )
+    if out.returncode != 0:
+        raise SystemExit(f"bench_hardware_suite: {tests} failed from {source}: {summary}\n{out.stdout[-3000:]}")
+    return wall, summary.strip("= ")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", type=Path, required=True, help="the other checkout")
+    parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--tests", default="tests/test_hardware.py")
+    args = parser.parse_args()
+    times: dict[str, list[float]] = {"before": [], "this": []}
+    for round_ in range(1, args.rounds + 1):
+        for name, source in (("before", args.before.resolve()), ("this", ROOT)):
+            wall, summary = suite(source, args.tests)
+            times[name].append(wall)
+            print(f"round {round_} {name:6s} {wall:7.1f} s  ({summary})  {source}", flush=True)
+    before, this = min(times["before"]), min(times["this"])
+    print(f"fastest: before {before:.1f} s, this {this:.1f} s: {before / this:.2f}x faster")
+
+
+if __name__ == "__main__":
+    main()
