@@ -5,8 +5,8 @@
 Runs ``python -m pytest <tests>`` (its default options: both workers) from this checkout and
 from ``--before`` (for example ``git worktree add /tmp/before 01ca981``), alternating them
 ``--rounds`` times so that a change in the machine's load falls on both, and prints each
-run's wall time, its pass count and the ratio before/this of the fastest rounds. A suite
-that does not pass is reported and stops the benchmark: a fast red suite proves nothing.
+run's wall time, its pass count and the ratio before/this of the fastest rounds. A round
+with a failed test is reported with its failures, and its time is not counted.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from pathlib import Path
 from bench_parallel import ROOT, allibot_env
 
 
-def suite(source: Path, tests: str) -> tuple[float, str]:
-    """Wall s of ``pytest tests`` run from ``source``, and pytest's summary line."""
+def suite(source: Path, tests: str) -> tuple[float | None, str]:
+    """Wall s of ``pytest tests`` run from ``source`` (None if a test failed), and pytest's summary."""
     start = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", tests],
@@ -35,9 +35,8 @@ def suite(source: Path, tests: str) -> tuple[float, str]:
     summary = next(
         (line for line in reversed(out.stdout.splitlines()) if re.search(r"\d+ (passed|failed)", line)), ""
     )
-    if out.returncode != 0:
-        raise SystemExit(f"bench_hardware_suite: {tests} failed from {source}: {summary}\n{out.stdout[-3000:]}")
-    return wall, summary.strip("= ")
+    failed = [line for line in out.stdout.splitlines() if line.startswith("FAILED ")]
+    return (None if out.returncode else wall), "; ".join([summary.strip("= "), *failed])
 
 
 def main() -> None:
@@ -46,14 +45,17 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--tests", default="tests/test_hardware.py")
     args = parser.parse_args()
-    times: dict[str, list[float]] = {"before": [], "this": []}
+    times: dict[str, list[float]] = {"before": [], "this": []}  # green rounds only
     for round_ in range(1, args.rounds + 1):
         for name, source in (("before", args.before.resolve()), ("this", ROOT)):
             wall, summary = suite(source, args.tests)
-            times[name].append(wall)
-            print(f"round {round_} {name:6s} {wall:7.1f} s  ({summary})  {source}", flush=True)
-    before, this = min(times["before"]), min(times["this"])
-    print(f"fastest: before {before:.1f} s, this {this:.1f} s: {before / this:.2f}x faster")
+            if wall is not None:
+                times[name].append(wall)
+            shown = "red" if wall is None else f"{wall:.1f} s"
+            print(f"round {round_} {name:6s} {shown:>8s}  ({summary})  {source}", flush=True)
+    if times["before"] and times["this"]:
+        before, this = min(times["before"]), min(times["this"])
+        print(f"fastest green: before {before:.1f} s, this {this:.1f} s: {before / this:.2f}x faster")
 
 
 if __name__ == "__main__":

@@ -52,6 +52,8 @@ KINDS = LINK_FAULTS + HOST_FAULTS
 MEAN_GAP_S = 25.0  # simulated s between two faults, on average
 FLOCK_IGNORED = ROOT / "tests" / "flock_ignored.py"
 IN_USE = "is in use by another host (one host per robot)"
+# What a run or trial the faults ended says (docs/hardware.md, the robot backend's faults).
+FAULT_REASONS = ("serial link", "watchdog", "camera stalled", "marker lost", "interrupted", "no answer")
 
 
 class Soak:
@@ -62,6 +64,7 @@ class Soak:
         self.rng = random.Random(args.seed)
         self.faults: list[dict] = []
         self.resumes = 0
+        self.unexpected_exits: list[int] = []  # the host ending with no fault to end it
         self.second_hosts: list[tuple[int, str]] = []
         self.env = {**os.environ, "PYTHONPATH": str(ROOT), "ALLIBOT_VIDEO": "0"}
         self.clock = Path(emulator["clock"])
@@ -103,6 +106,7 @@ class Soak:
         if self.host.poll() is None:
             return True
         self.log.write(f"--- the host exited with {self.host.returncode}\n")
+        self.unexpected_exits.append(self.host.returncode)
         self.start_host()
         return False
 
@@ -183,6 +187,15 @@ def check(soak: Soak) -> tuple[list[str], dict]:
     interrupts = sum(f["kind"] in ("ctrl_c", "kill_9") for f in soak.faults) + 1  # + the final Ctrl-C
     if not measured + retried <= len(runs) <= measured + retried + interrupts:
         problems.append(f"the robot made {len(runs)} runs, the record has {measured} measured + {retried} retried")
+    for point in [record["baseline"], *trials]:
+        why = point["retried_reasons"] + (
+            [point["reason"]] if point.get("status") in ("failed", "abandoned") else []
+        )
+        unexplained = [w for w in why if not any(cause in w for cause in FAULT_REASONS)]
+        if unexplained:
+            problems.append(f"trial {point.get('index', 0)} failed with no fault's reason: {unexplained}")
+    if soak.unexpected_exits:
+        problems.append(f"the host exited on its own with {soak.unexpected_exits}")
     two_hosts = [r for r in runs if len(r.get("sessions", [])) > 1]
     if two_hosts:
         problems.append(f"{len(two_hosts)} runs were driven by two hosts")

@@ -57,11 +57,17 @@ class CameraServer:
         self.marker_z = marker_z
         self._jpeg, self._stamp_us, self._frames = b"", 0, 0
         self._new_frame = threading.Condition()
+        self._floor = np.empty((HEIGHT, WIDTH, 3), np.uint8)
+        self._floor[:] = (120, 128, 135)  # once: np.full with a colour costs more than the rest of a frame
         rng, fields = np.random.default_rng(0), NOISE_FIELDS if noise else 0
-        self._noise = [rng.normal(0, noise, (HEIGHT, WIDTH, 3)).astype(np.float32) for _ in range(fields)]
+        # Each field as the pixels it raises and the pixels it lowers, added with saturation.
+        self._noise: list[tuple[np.ndarray, np.ndarray]] = []
+        for _ in range(fields):
+            field = np.rint(rng.normal(0, noise, (HEIGHT, WIDTH, 3)))
+            self._noise.append((np.clip(field, 0, 255).astype(np.uint8), np.clip(-field, 0, 255).astype(np.uint8)))
 
     def render(self) -> np.ndarray:
-        img = np.full((HEIGHT, WIDTH, 3), (120, 128, 135), np.uint8)
+        img = self._floor.copy()
         goal = self.camera.project(np.array([*self.robot.goal, 0.0]))[0]
         cv2.circle(
             img, tuple(int(v) for v in goal), int(self.robot.radius * self.camera.f / 2.5), (200, 200, 200), 1
@@ -86,7 +92,8 @@ class CameraServer:
             px = self.camera.project(np.array([*xy, self.marker_z]))[0]
             cv2.circle(img, (int(round(px[0])), int(round(px[1]))), 7, color, -1, lineType=cv2.LINE_AA)
         if self.noise:
-            img = np.clip(img + self._noise[self._frames % NOISE_FIELDS], 0, 255).astype(np.uint8)
+            up, down = self._noise[self._frames % NOISE_FIELDS]
+            img = cv2.subtract(cv2.add(img, up), down)
         return img
 
     def draw(self, sim_us: int) -> None:

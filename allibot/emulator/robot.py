@@ -241,7 +241,10 @@ class EmulatedRobot:
         """The host on the clock, if one is attached and its process is alive. A new one
         starts its byte counts at 0 (and starts the simulated time, if it is the first)."""
         host = self.clock.host()
-        if host is None or host.pid == self._gone_pid:
+        if host is None:
+            self._host_pid = 0  # detached: the same process attaching again is a new host
+            return None
+        if host.pid == self._gone_pid:
             return None
         if host.pid != self._host_pid or time.monotonic() - self._alive_at > ALIVE_CHECK_S:
             if not alive(host.pid):

@@ -66,9 +66,10 @@ class Camera:
         try:
             assert self._stream is not None
             return self._stream.read()
-        except OSError:  # the stream ended or went silent: open it again
-            with contextlib.suppress(CameraError):
-                self._stream = self._open_stream()
+        except OSError:  # the stream ended or went silent: open it again, unless closing
+            if not self._stop.is_set():
+                with contextlib.suppress(CameraError):
+                    self._stream = self._open_stream()
             return None
 
     @property
@@ -104,6 +105,10 @@ class Camera:
         if self._stream is not None:
             with contextlib.suppress(OSError):
                 self._stream.close()
-        self._thread.join(timeout=2.0)
+            # A stream that sends nothing more (an emulator stopped for this host) leaves the
+            # thread in its read until the read times out: it is a daemon, and ends then.
+            self._thread.join(timeout=0.2)
+        else:
+            self._thread.join(timeout=2.0)
         if self._capture is not None:
             self._capture.release()
