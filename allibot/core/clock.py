@@ -55,7 +55,7 @@ class Slot(IntEnum):
     LIMIT_US = 2  # host: the emulator runs while its time is at most this
     HOST_RX = 3  # host: robot bytes in the host's hands at the report
     REPORT = 4  # host: the report's number (written last)
-    HOST_WROTE = 5  # host: bytes written to the robot since it attached
+    HOST_WROTE = 5  # host: bytes written to the robot since it attached (counted before each write)
     ROBOT_SENT = 6  # emulator: bytes sent to this host since it attached
     FRAME_US = 7  # emulator: its newest camera frame's time
     HELD = 8  # emulator: the report it stopped for (written last)
@@ -98,6 +98,10 @@ class WallClock:
             time.sleep(POLL_S)
         return True
 
+    def moving_on_its_own(self) -> bool:
+        """Whether time passes while the host does nothing on this clock: the wall's always does."""
+        return True
+
     def session(self) -> int:
         """A session id for the host on this clock (protocol.md, *Sessions*): random."""
         return secrets.randbits(32)
@@ -108,7 +112,7 @@ class WallClock:
         return self.now()
 
     def wrote(self, nbytes: int) -> None:
-        """The link wrote ``nbytes`` to the robot."""
+        """The link is about to write ``nbytes`` to the robot."""
 
     def received(self, nbytes: int) -> None:
         """The link has read and dispatched ``nbytes`` more from the robot."""
@@ -145,6 +149,7 @@ class SharedClock(WallClock):
         self._frame_us = NOT_ATTACHED
         self._frame_given_up_us = NOT_ATTACHED
         self._every_wait: list[Callable[[], None]] = []
+        self._waiting, self._left_wait_at = False, -1.0
         self._report = read_slot(self._map, Slot.REPORT)  # go on from an earlier host's count: any change is news
         holder = read_slot(self._map, Slot.HOST_PID)
         # Another live host holds this emulator: this one only reads its time (the robot will
@@ -175,9 +180,21 @@ class SharedClock(WallClock):
         while time passes (the link's heartbeat), done at the same simulated times each run."""
         self._every_wait.append(call)
 
+    def moving_on_its_own(self) -> bool:
+        """In lock-step the time moves only in the host's waits, unless the emulator runs without
+        it (another program talking to the robot): true when it moved since the last wait."""
+        return not self._attached or not self._waiting and self.now() != self._left_wait_at
+
     def wait_until(self, condition: Callable[[], bool], timeout_s: float, at: float | None = None) -> bool:
         if not self._attached:
             return self._watch(condition, timeout_s)
+        self._waiting = True
+        try:
+            return self._lock_step_wait(condition, timeout_s, at)
+        finally:
+            self._left_wait_at, self._waiting = self.now(), False
+
+    def _lock_step_wait(self, condition: Callable[[], bool], timeout_s: float, at: float | None) -> bool:
         start = self.now()
         limit = start + timeout_s if at is None else at
         while True:

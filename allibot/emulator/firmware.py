@@ -40,6 +40,7 @@ FIRMWARE_VERSION = 3  # allibot.ino's kFirmwareVersion
 JOINTS = 12
 STATUS_DT = 0.1  # allibot.ino's kStatusPeriodMs
 BOOT_S = 0.1  # the AVR's setup() before its UART listens
+ANSWER_STEP_S, ANSWER_MAX_S = 0.005, 0.05  # the AVR answering another host off the lock-step clock
 
 
 class Firmware(Protocol):
@@ -51,6 +52,10 @@ class Firmware(Protocol):
 
     def tick(self, dt: float) -> bytes:
         """Advance ``dt`` s of simulated time; returns what the robot sent meanwhile."""
+
+    def answer(self) -> bytes:
+        """What the robot answers, off the lock-step clock, to what ``receive`` got since the
+        last tick: another host's frames, which the robot must answer while its host thinks."""
 
 
 class MirrorFirmware:
@@ -109,6 +114,9 @@ class MirrorFirmware:
             self.offsets = self.steering.update(error, dt)
         return None
 
+    def answer(self) -> bytes:
+        return b""  # answered in ``receive``
+
     @staticmethod
     def nack(m: Message, reason: Nack) -> Message:
         return Message(Type.NACK, m.seq, (int(m.type), m.seq, int(reason)))
@@ -146,6 +154,17 @@ class AvrFirmware:
     def receive(self, data: bytes) -> bytes:
         self._pending += data
         return b""
+
+    def answer(self) -> bytes:
+        """The AVR runs ``ANSWER_STEP_S`` at a time until its reply is out (``ANSWER_MAX_S`` at
+        most): its clock gets ahead of the body's by that, the host that holds it ages as little."""
+        replies, sent = Decoder(), b""
+        for _ in range(round(ANSWER_MAX_S / ANSWER_STEP_S)):
+            out = self.tick(ANSWER_STEP_S)
+            sent += out
+            if any(m.type in (Type.ACK, Type.NACK, Type.VERSION) for m in replies.feed(out)):
+                break
+        return sent
 
     def tick(self, dt: float) -> bytes:
         step = self.session.step(dt, bytes(self._pending))

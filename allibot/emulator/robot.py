@@ -42,6 +42,7 @@ CONTROL_DT_US = 20_000  # simulated time is counted in whole µs: the same ticks
 CONTROL_DT = CONTROL_DT_US / 1e6
 FREE_FRAME_US = 1_000_000 // 30  # the camera's frame period when no host is on the clock
 ALIVE_CHECK_S = 0.05  # wall s between two looks at whether the host's process is still there
+
 FAULTS = ("occlude", "stall", "silence", "corrupt", "truncate", "drop")
 
 
@@ -257,6 +258,15 @@ class EmulatedRobot:
             self.clock.sent(0)
         return host
 
+    def answer_others(self, host: HostView) -> None:
+        """Bytes beyond what the host says it wrote came from another program on the pty (a
+        second host asking for the robot): the firmware answers them now, as a real robot
+        would, without moving the body or the lock-step time."""
+        surplus = self.received - self._received_base - host.wrote
+        if surplus > 0:
+            self._received_base += surplus
+            self.send(self.firmware.answer())
+
     def bytes_due(self, host: HostView) -> bool:
         """The host wrote bytes the pty has not handed over yet: the tick waits for them (for
         ``SETTLE_S`` at most; bytes that do not come are given up on)."""
@@ -310,6 +320,8 @@ class EmulatedRobot:
             with self.lock:
                 self.read_host()
                 host = self.lock_step_host()
+                if host is not None:
+                    self.answer_others(host)
                 if host is not None and self.bytes_due(host):
                     step = "wait"
                 elif host is not None and self.stops_for(host):

@@ -34,7 +34,8 @@ from allibot.hardware.protocol import VERSION, WATCHDOG_S, Decoder, Message, Nac
 
 HEARTBEAT_S = WATCHDOG_S / 5  # on the link's clock: a few may be lost before the robot lets go
 # Wall s between two looks at the time since the last frame: well inside every HEARTBEAT_S.
-# In lock-step the waits beat instead (``WallClock.every_wait``).
+# In lock-step the waits beat (``SharedClock.every_wait``), and this thread only while the
+# emulator runs without the host (``moving_on_its_own``).
 HEARTBEAT_POLL_S = 0.02
 # pyserial's words when select saw bytes that read then did not get: another program
 # reading the same port took them (or a device was unplugged).
@@ -77,14 +78,13 @@ class SerialLink:
         self._closed = False
         self._shared = False  # another program has read bytes off this port
         self.status: Message | None = None
-        self.status_time = 0.0
+        self.status_time = self.clock.now()  # silence counts from the opening, not from time 0
         self.peer_version: int | None = None  # set when the robot's frames are of another protocol
         self.on_message: Callable[[Message], None] | None = None
         self._open()
         self._reader = threading.Thread(target=self._read_loop, name="allibot-serial", daemon=True)
         self._reader.start()
         self._heartbeat = threading.Thread(target=self._heartbeat_loop, name="allibot-heartbeat", daemon=True)
-        self._beating = False
 
     # ----------------------------------------------------------------------------------
     def _open(self) -> None:
@@ -182,8 +182,8 @@ class SerialLink:
                 with self._lock:
                     if self._serial is None:
                         raise serial.SerialException("closed")
+                    self.clock.wrote(len(frame))  # before: bytes the robot gets beyond the count are another's
                     self._serial.write(frame)
-                    self.clock.wrote(len(frame))
                 self._sent_at = self.clock.now()
                 return
             except (serial.SerialException, OSError):
@@ -232,18 +232,17 @@ class SerialLink:
                     raise
                 self.clock.sleep(self.ack_timeout_s)
                 continue
-            if reply.values[0] == VERSION and not self._beating:
-                self._beating = True
-                if self.clock.lock_step:  # beat at its waits: the same simulated times every run
+            if reply.values[0] == VERSION and not self._heartbeat.is_alive():
+                if self.clock.lock_step:  # in lock-step, at its waits: the same simulated times every run
                     self.clock.every_wait(self._beat_if_due)
-                else:
-                    self._heartbeat.start()
+                self._heartbeat.start()
             return reply
 
     def _heartbeat_loop(self) -> None:
         while not self._closed:
             time.sleep(HEARTBEAT_POLL_S)
-            self._beat_if_due()
+            if self.clock.moving_on_its_own():  # in lock-step, only when it runs without this host
+                self._beat_if_due()
 
     def _beat_if_due(self) -> None:
         if not self._closed and self.clock.now() - self._sent_at >= HEARTBEAT_S:
