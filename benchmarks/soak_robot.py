@@ -1,6 +1,6 @@
 """A day with the robot, rehearsed: an emulated robot optimization under random faults, checked.
 
-    python benchmarks/soak_robot.py [--minutes 60] [--min-faults 100] [--seed 0]
+    python benchmarks/soak_robot.py [--minutes 60] [--min-faults 100] [--wall-minutes 180] [--seed 0]
                                     [--firmware avr] [--hogs 2] [--out benchmarks/out/soak]
 
 Starts the emulator (``--firmware``, in lock-step, ``--speed 0``) and ``--hogs`` CPU hogs, then
@@ -16,12 +16,13 @@ simulated and wall time in ``<out>/faults.jsonl``:
 - ``ctrl_c`` and ``kill_9`` of the host, which is then resumed (``resume=<run dir>``).
 
 It stops (Ctrl-C, as a user would) once ``--minutes`` of simulated time have passed and at
-least ``--min-faults`` faults were injected, then checks the record against the faults: every
-trial completed, failed with a fault's reason, or abandoned by a Ctrl-C or kill; no trial
-index missing or twice; every run the robot made is in the record (measured, retried or cut
-short by an interrupt); the MLflow store holds each trial with the record's status and speed;
-the robot's ground truth shows one session per run (never two hosts); and every second host
-was refused in one line with exit code 2. It prints one table and exits 1 if a check failed.
+least ``--min-faults`` faults were injected (or at ``--wall-minutes``, and says so), then
+checks the record against the faults: every trial completed, failed with a fault's reason,
+or abandoned by a Ctrl-C or kill; no trial index missing or twice; every run the robot
+made is in the record (measured, retried or cut short by an interrupt); the MLflow store
+holds each trial with the record's status and speed; the robot's ground truth shows one
+session per run (never two hosts); and every second host was refused in one line with
+exit code 2. It prints one table and exits 1 if a check failed.
 """
 
 from __future__ import annotations
@@ -150,6 +151,9 @@ class Soak:
         self.start_host()
         next_fault = self.sim_s() + self.rng.expovariate(1 / MEAN_GAP_S)
         while self.sim_s() < 60 * self.args.minutes or len(self.faults) < self.args.min_faults:
+            if time.monotonic() - self.t0 > 60 * self.args.wall_minutes:
+                print(f"soak_robot: stopped at the wall-time limit, {self.args.wall_minutes:g} min", flush=True)
+                break
             time.sleep(0.2)
             if not self.host_running() or self.sim_s() < next_fault:
                 continue
@@ -247,6 +251,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=60.0, help="simulated minutes")
     parser.add_argument("--min-faults", type=int, default=100)
+    parser.add_argument("--wall-minutes", type=float, default=180.0, help="stop here at the latest (wall minutes)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--firmware", choices=("mirror", "avr"), default="avr")
     parser.add_argument("--hogs", type=int, default=2)
