@@ -127,6 +127,7 @@ class RobotBackend(Backend):
         self.detector = MarkerDetector()
         self._run_start = 0.0
         self._tick_start = 0.0
+        self._started_at = 0.0
         self._last_seen: tuple[np.ndarray, np.ndarray, float] | None = None
         self._running = False
 
@@ -185,6 +186,7 @@ class RobotBackend(Backend):
                 raise LinkError(f"the robot refused {message.type.name} (reason {reply.values[2]})")
         _, stamp = self.camera.latest(self.config.max_frame_age_s)
         self._run_start = self._tick_start = stamp
+        self._started_at = self.clock.now()  # a STATUS read by then may be the last run's
         self._running = True
 
     def end(self) -> None:
@@ -227,7 +229,8 @@ class RobotBackend(Backend):
         except CameraError as exc:
             return Observation(now - self._run_start, None, None, fault=str(exc))
         status = self.link.status
-        if self._running and status is not None and status.values[0] == int(State.WATCHDOG):
+        tripped = status is not None and status.values[0] == int(State.WATCHDOG)
+        if self._running and tripped and self.link.status_time > self._started_at:
             return Observation(now - self._run_start, None, None, fault="the robot's watchdog stopped its servos")
         if self._running and self.clock.now() - self.link.status_time > self.config.status_timeout_s:
             return Observation(
