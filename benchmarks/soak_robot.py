@@ -45,7 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from allibot.core.clock import Slot  # noqa: E402
-from tests.emulator_process import GOAL, emulator_process, robot_args  # noqa: E402
+from tests.emulator_process import GOAL, cpu_hogs, emulator_process, robot_args  # noqa: E402
 
 LINK_FAULTS = ("drop", "silence", "corrupt", "truncate", "stall", "occlude")
 HOST_FAULTS = ("second_host", "ctrl_c", "kill_9")
@@ -261,15 +261,10 @@ def main() -> None:
     if args.out.exists() and any(args.out.iterdir()):
         raise SystemExit(f"soak_robot: --out {args.out} is not empty; allowed: a new or empty folder")
     args.out.mkdir(parents=True, exist_ok=True)
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
-    try:
-        with emulator_process(args.out, args.firmware, GOAL, speed=0) as emulator:
-            soak = Soak(args, emulator)
-            soak.run()
-            problems, counts = check(soak)
-    finally:
-        for hog in hogs:
-            hog.kill()
+    with cpu_hogs(args.hogs), emulator_process(args.out, args.firmware, GOAL, speed=0) as emulator:
+        soak = Soak(args, emulator)
+        soak.run()
+        problems, counts = check(soak)
     kinds = Counter(f["kind"] for f in soak.faults)
     print(f"soak: {args.firmware} firmware, {args.hogs} CPU hogs, seed {args.seed}")
     print("| faults injected | " + " | ".join(KINDS) + " | all |")

@@ -77,3 +77,15 @@ def fault_in_next_run(emu: dict[str, str], kind: str, seconds: float, after_star
     the run however busy the machine is (a wall-clock trigger fell elsewhere under load)."""
     url = f"{emu['http']}/fault?kind={kind}&seconds={seconds}&after_start={after_start_s}"
     urllib.request.urlopen(url, timeout=30).read()
+
+
+@contextlib.contextmanager
+def cpu_hogs(count: int) -> Iterator[None]:
+    """``count`` processes that keep a core busy each, killed at the end."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
+    try:
+        yield
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()

@@ -4,16 +4,12 @@ CPU hogs beside it, on the firmware's Python mirror and on the AVR firmware in s
 
 from __future__ import annotations
 
-import contextlib
-import subprocess
-import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from tests.allibot_cli import read_record, succeed
-from tests.emulator_process import GOAL, emulator_process, fault_in_next_run, robot_args
+from tests.emulator_process import GOAL, cpu_hogs, emulator_process, fault_in_next_run, robot_args
 
 # A Sobol trial and a GP trial after the baseline, whose first run a fault fails and has made again.
 OPTIMIZATION = (
@@ -24,17 +20,6 @@ OPTIMIZATION = (
 )
 # What a trial is: where, what each run gave, and what was run again.
 MEASURED = ("params", "speeds_cm_s", "travel_times_s", "episode_statuses", "retried_reasons", "reason")
-
-
-@contextlib.contextmanager
-def cpu_hogs(count: int) -> Iterator[None]:
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
-    try:
-        yield
-    finally:
-        for hog in hogs:
-            hog.kill()
-            hog.wait()
 
 
 def trials(firmware: str, speed: float, hogs: int, folder: Path) -> list[dict]:
