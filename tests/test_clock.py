@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 
 from allibot.core import clock
-from allibot.core.clock import ClockFile, SharedClock, Slot, alive, read_slot
+from allibot.core.clock import ClockFile, SharedClock, Slot, alive
 
 TICK_US = 20_000
 
@@ -85,7 +85,7 @@ def test_a_reply_stops_the_emulator_until_the_host_has_it_in_hand(tmp_path):
         host = SharedClock(tmp_path / "clock")
         assert host.wait_until(arrived.is_set, timeout_s=2.0)
         assert host.now() == 0.3
-        assert read_slot(host._map, Slot.HOST_RX) == 0  # it stopped for the report made before the reply
+        assert host._slots[Slot.HOST_RX] == 0  # it stopped for the report made before the reply
     finally:
         emulator.close()
 
@@ -144,15 +144,15 @@ def test_the_links_threads_count_every_byte_they_write(tmp_path, monkeypatch):
     older count after a newer one."""
     ClockFile(tmp_path / "clock")
     host = SharedClock(tmp_path / "clock", frozen_after_s=0.05)
-    pack_into, landed = clock.struct.pack_into, []
+    store, landed = clock.Slots.__setitem__, []
 
-    def slow_pack_into(fmt, buffer, offset, value):
+    def slow_store(slots, slot, value):
         time.sleep(0.001)
-        pack_into(fmt, buffer, offset, value)
-        if offset == 8 * Slot.HOST_WROTE:
+        store(slots, slot, value)
+        if slot == Slot.HOST_WROTE:
             landed.append(value)
 
-    monkeypatch.setattr(clock.struct, "pack_into", slow_pack_into)
+    monkeypatch.setattr(clock.Slots, "__setitem__", slow_store)
     threads, calls = 4, 25
     workers = [threading.Thread(target=lambda: [host.wrote(3) for _ in range(calls)]) for _ in range(threads)]
     for worker in workers:
@@ -161,6 +161,34 @@ def test_the_links_threads_count_every_byte_they_write(tmp_path, monkeypatch):
         worker.join()
     monkeypatch.undo()
     assert landed == sorted(landed) and landed[-1] == 3 * threads * calls
+
+
+def test_a_slot_read_while_another_process_rewrites_it_is_always_a_value_written(tmp_path):
+    """The writer stores two values that differ in every byte, as fast as it can; a torn
+    store (half of one, half of the other, or the zeros ``struct.pack_into`` writes first)
+    read even once fails."""
+    ClockFile(tmp_path / "clock")
+    a, b = 0x0102030405060708, 0x7172737475767778
+    writer = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from allibot.core.clock import Slot, Slots\n"
+            f"slots = Slots({str(tmp_path / 'clock')!r})\n"
+            f"slots[Slot.SIM_US] = {a}\n"
+            "slots[Slot.REPORT] = 1\n"
+            f"while True: slots[Slot.SIM_US] = {a}; slots[Slot.SIM_US] = {b}",
+        ]
+    )
+    try:
+        slots = clock.Slots(tmp_path / "clock")
+        while slots[Slot.REPORT] != 1:
+            time.sleep(0.001)
+        seen = {slots[Slot.SIM_US] for _ in range(300_000)}
+    finally:
+        writer.kill()
+        writer.wait()
+    assert seen <= {a, b} and seen, [hex(v) for v in seen - {a, b}][:5]
 
 
 def test_a_second_host_only_reads_the_time_while_the_first_holds_the_emulator(tmp_path):
@@ -178,8 +206,8 @@ def test_a_second_host_only_reads_the_time_while_the_first_holds_the_emulator(tm
         assert not second.lock_step
         second.wrote(10)
         second.detach()
-        assert read_slot(second._map, Slot.HOST_PID) == first.pid  # the first still holds it
-        assert read_slot(second._map, Slot.HOST_WROTE) == 0
+        assert second._slots[Slot.HOST_PID] == first.pid  # the first still holds it
+        assert second._slots[Slot.HOST_WROTE] == 0
     finally:
         first.kill()
         first.wait()

@@ -8,7 +8,7 @@ Each wait therefore ends at the same simulated time, with the same bytes and cam
 frames in the host's hands, however busy the machine or fast the emulator: an emulated
 run takes longer on a busy machine, never turns out differently.
 
-The file holds little-endian int64 slots (``Slot``), each written by one side. The host
+The file holds int64 slots (``Slot``, ``Slots``), each written by one side. The host
 attaches by writing its process id; at every wait it *reports*: how far the emulator may
 run (it ticks while its time is at most that, so it stops at the first tick past it),
 how many of the robot's bytes the host had in hand when it last looked, and a new report
@@ -19,9 +19,7 @@ many bytes it has sent and the time of its newest camera frame, then the number 
 report it stopped for; the host then waits until it holds those bytes and that frame
 (it is *settled*) before it looks again. Before each tick the emulator reads every byte
 the host has written, so a command lands at the same tick however late the pty hands it
-over. A host whose process is gone, or that detached (``close``), holds nothing. An int64
-store is one aligned 8-byte write, so a reader sees the old value or the new one; each is
-read until two reads agree all the same.
+over. A host whose process is gone, or that detached (``close``), holds nothing.
 """
 
 from __future__ import annotations
@@ -29,7 +27,6 @@ from __future__ import annotations
 import mmap
 import os
 import secrets
-import struct
 import threading
 import time
 from collections.abc import Callable
@@ -64,15 +61,21 @@ class Slot(IntEnum):
 FILE_SIZE = 8 * len(Slot)
 
 
-def read_slot(shared: mmap.mmap, slot: Slot) -> int:
-    while True:
-        first, second = (struct.unpack_from("<q", shared, 8 * slot)[0] for _ in range(2))
-        if first == second:
-            return first
+class Slots:
+    """The clock file's slots, mapped. Each read and write of a slot is one aligned 8-byte
+    load or store (a native int64 memoryview), so a reader sees the old value or the new
+    one, never a mix, however long the writer is preempted mid-write. ``struct.pack_into``
+    is no such store: it zeroes the field, then writes it byte by byte."""
 
+    def __init__(self, path: str | Path) -> None:
+        with open(path, "r+b") as f:
+            self._values = memoryview(mmap.mmap(f.fileno(), FILE_SIZE)).cast("q")
 
-def write_slot(shared: mmap.mmap, slot: Slot, value: int) -> None:
-    struct.pack_into("<q", shared, 8 * slot, value)
+    def __getitem__(self, slot: Slot) -> int:
+        return self._values[slot]
+
+    def __setitem__(self, slot: Slot, value: int) -> None:
+        self._values[slot] = value
 
 
 class WallClock:
@@ -137,8 +140,7 @@ class SharedClock(WallClock):
     def __init__(self, path: str | Path, frozen_after_s: float = 30.0) -> None:
         self.frozen_after_s = frozen_after_s
         try:
-            with open(path, "r+b") as f:
-                self._map = mmap.mmap(f.fileno(), FILE_SIZE)
+            self._slots = Slots(path)
         except (OSError, ValueError) as exc:
             raise ConfigError(
                 f"backend.clock: cannot map '{path}' ({exc}); allowed: the clock file the emulator printed"
@@ -150,8 +152,8 @@ class SharedClock(WallClock):
         self._frame_given_up_us = NOT_ATTACHED
         self._every_wait: list[Callable[[], None]] = []
         self._waiting, self._left_wait_at = False, -1.0
-        self._report = read_slot(self._map, Slot.REPORT)  # go on from an earlier host's count: any change is news
-        holder = read_slot(self._map, Slot.HOST_PID)
+        self._report = self._slots[Slot.REPORT]  # go on from an earlier host's count: any change is news
+        holder = self._slots[Slot.HOST_PID]
         # Another live host holds this emulator: this one only reads its time (the robot will
         # refuse it anyway), so as not to take the lock-step from under the first.
         self.lock_step = self._attached = holder in (0, os.getpid()) or not alive(holder)
@@ -162,18 +164,18 @@ class SharedClock(WallClock):
 
     def _attach(self, frozen_after_s: float) -> None:
         for slot, value in ((Slot.HOST_WROTE, 0), (Slot.HOST_RX, 0), (Slot.LIMIT_US, NOT_ATTACHED)):
-            write_slot(self._map, slot, value)
+            self._slots[slot] = value
         self._tell(NOT_ATTACHED, 0)
         self._attach_report = self._report
-        write_slot(self._map, Slot.HOST_PID, os.getpid())  # the emulator stops where it is
+        self._slots[Slot.HOST_PID] = os.getpid()  # the emulator stops where it is
         asked_at = time.monotonic()
-        while read_slot(self._map, Slot.HELD) != self._report and time.monotonic() - asked_at < frozen_after_s:
+        while self._slots[Slot.HELD] != self._report and time.monotonic() - asked_at < frozen_after_s:
             time.sleep(POLL_S)
         # The frames drawn before this host came are not waited for: the stream's first is newer.
-        self._frame_given_up_us = read_slot(self._map, Slot.FRAME_US)
+        self._frame_given_up_us = self._slots[Slot.FRAME_US]
 
     def now(self) -> float:
-        return read_slot(self._map, Slot.SIM_US) / 1e6
+        return self._slots[Slot.SIM_US] / 1e6
 
     def every_wait(self, call: Callable[[], None]) -> None:
         """``call`` before every step of every wait: what the host would do on the side
@@ -228,9 +230,9 @@ class SharedClock(WallClock):
     def _tell(self, limit_us: int, in_hand: int) -> None:
         """A report: the emulator may run to ``limit_us``; the host holds ``in_hand`` bytes."""
         self._report += 1
-        write_slot(self._map, Slot.LIMIT_US, limit_us)
-        write_slot(self._map, Slot.HOST_RX, in_hand)
-        write_slot(self._map, Slot.REPORT, self._report)
+        self._slots[Slot.LIMIT_US] = limit_us
+        self._slots[Slot.HOST_RX] = in_hand
+        self._slots[Slot.REPORT] = self._report
 
     def _settle(self) -> bool:
         """Until the emulator stopped for the last report and what it sent and drew before
@@ -239,8 +241,8 @@ class SharedClock(WallClock):
         asked_at = time.monotonic()
         stopped_at = None
         while True:
-            if read_slot(self._map, Slot.HELD) == self._report:
-                sent, frame_us = read_slot(self._map, Slot.ROBOT_SENT), read_slot(self._map, Slot.FRAME_US)
+            if self._slots[Slot.HELD] == self._report:
+                sent, frame_us = self._slots[Slot.ROBOT_SENT], self._slots[Slot.FRAME_US]
                 frame_in = frame_us <= max(self._frame_us, self._frame_given_up_us)
                 if self._rx + self._rx_lost >= sent and frame_in:
                     return True
@@ -267,7 +269,7 @@ class SharedClock(WallClock):
         with self._lock:
             self._wrote += nbytes
             if self._attached:
-                write_slot(self._map, Slot.HOST_WROTE, self._wrote)
+                self._slots[Slot.HOST_WROTE] = self._wrote
 
     def received(self, nbytes: int) -> None:
         with self._lock:
@@ -280,7 +282,7 @@ class SharedClock(WallClock):
         """The robot is let go: the emulator stops waiting for this host."""
         if self._attached:
             self._attached = False
-            write_slot(self._map, Slot.HOST_PID, 0)
+            self._slots[Slot.HOST_PID] = 0
 
 
 @dataclass(frozen=True)
@@ -301,39 +303,38 @@ class ClockFile:
     def __init__(self, path: Path) -> None:
         self.path = path
         path.write_bytes(b"\0" * FILE_SIZE)
-        with open(path, "r+b") as f:
-            self._map = mmap.mmap(f.fileno(), FILE_SIZE)
+        self._slots = Slots(path)
         for slot in (Slot.LIMIT_US, Slot.FRAME_US, Slot.HELD):
-            write_slot(self._map, slot, NOT_ATTACHED)
+            self._slots[slot] = NOT_ATTACHED
 
     def publish(self, sim_us: int) -> None:
-        write_slot(self._map, Slot.SIM_US, sim_us)
+        self._slots[Slot.SIM_US] = sim_us
 
     def host(self) -> HostView | None:
         """The attached host's last report, or None when no live host is attached. The
         report number is read first: the limit and byte count read after it are as new."""
-        pid = read_slot(self._map, Slot.HOST_PID)
+        pid = self._slots[Slot.HOST_PID]
         if pid == 0:
             return None
-        report = read_slot(self._map, Slot.REPORT)
+        report = self._slots[Slot.REPORT]
         return HostView(
             pid,
             report,
-            read_slot(self._map, Slot.LIMIT_US),
-            read_slot(self._map, Slot.HOST_RX),
-            read_slot(self._map, Slot.HOST_WROTE),
+            self._slots[Slot.LIMIT_US],
+            self._slots[Slot.HOST_RX],
+            self._slots[Slot.HOST_WROTE],
         )
 
     def sent(self, nbytes: int) -> None:
         """How many bytes this host has been sent since it attached."""
-        write_slot(self._map, Slot.ROBOT_SENT, nbytes)
+        self._slots[Slot.ROBOT_SENT] = nbytes
 
     def frame(self, sim_us: int) -> None:
-        write_slot(self._map, Slot.FRAME_US, sim_us)
+        self._slots[Slot.FRAME_US] = sim_us
 
     def hold(self, report: int) -> None:
         """Stopped for ``report``: written after the bytes sent and the frame."""
-        write_slot(self._map, Slot.HELD, report)
+        self._slots[Slot.HELD] = report
 
 
 def alive(pid: int) -> bool:
