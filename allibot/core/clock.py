@@ -17,9 +17,10 @@ the host had not seen at its report: the reply is what the host waits for, so it
 find the time as it was when the reply went out. When it stops, the emulator writes how
 many bytes it has sent and the time of its newest camera frame, then the number of the
 report it stopped for; the host then waits until it holds those bytes and that frame
-(it is *settled*) before it looks again. Before each tick the emulator reads every byte
-the host has written, so a command lands at the same tick however late the pty hands it
-over. A host whose process is gone, or that detached (``close``), holds nothing.
+(it is *settled*; the frame once its camera has had one) before it looks again. Before
+each tick the emulator reads every byte the host has written, so a command lands at the
+same tick however late the pty hands it over. A host whose process is gone, or that
+detached (``close``), holds nothing.
 """
 
 from __future__ import annotations
@@ -243,7 +244,10 @@ class SharedClock(WallClock):
         while True:
             if self._slots[Slot.HELD] == self._report:
                 sent, frame_us = self._slots[Slot.ROBOT_SENT], self._slots[Slot.FRAME_US]
-                frame_in = frame_us <= max(self._frame_us, self._frame_given_up_us)
+                # No camera frame yet: no camera reads the stream, and the first one it
+                # reads is the newest anyway.
+                newest = max(self._frame_us, self._frame_given_up_us)
+                frame_in = self._frame_us == NOT_ATTACHED or frame_us <= newest
                 if self._rx + self._rx_lost >= sent and frame_in:
                     return True
                 stopped_at = stopped_at or time.monotonic()
