@@ -12,7 +12,9 @@ simulated and wall time in ``<out>/faults.jsonl``:
   ways), ``silence`` (nothing reaches the robot), ``corrupt`` and ``truncate`` (the robot's
   frames damaged), ``stall`` (the camera frozen), ``occlude`` (the red marker hidden), each for
   0.3-3 simulated seconds;
-- ``second_host``: another allibot that ignores the port's lock asks for the robot;
+- ``second_host``: another allibot that ignores the port's lock asks for the robot, while the
+  first holds it (it is put off while a restarted host has not asked for the robot yet: the
+  robot is then free, and the second would rightly take it);
 - ``ctrl_c`` and ``kill_9`` of the host, which is then resumed (``resume=<run dir>``).
 
 It stops (Ctrl-C, as a user would) once ``--minutes`` of simulated time have passed and at
@@ -33,7 +35,6 @@ import json
 import os
 import random
 import signal
-import struct
 import subprocess
 import sys
 import time
@@ -44,7 +45,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from allibot.core.clock import Slot  # noqa: E402
+from allibot.core.clock import Slot, Slots  # noqa: E402
 from tests.emulator_process import GOAL, cpu_hogs, emulator_process, robot_args  # noqa: E402
 
 LINK_FAULTS = ("drop", "silence", "corrupt", "truncate", "stall", "occlude")
@@ -68,13 +69,19 @@ class Soak:
         self.unexpected_exits: list[int] = []  # the host ending with no fault to end it
         self.second_hosts: list[tuple[int, str]] = []
         self.env = {**os.environ, "PYTHONPATH": str(ROOT), "ALLIBOT_VIDEO": "0"}
-        self.clock = Path(emulator["clock"])
+        self.clock = Slots(emulator["clock"])
         self.host: subprocess.Popen | None = None
         self.log = (self.out / "hosts.log").open("a")
 
     def sim_s(self) -> float:
         """The emulator's time, read without attaching to its clock."""
-        return struct.unpack_from("<q", self.clock.read_bytes(), 8 * Slot.SIM_US)[0] / 1e6
+        return self.clock[Slot.SIM_US] / 1e6
+
+    def host_holds_robot(self) -> bool:
+        """The host is on the emulator's clock and has written to the robot (its HELLO, which
+        binds a free robot to its session, is read before the next tick)."""
+        assert self.host is not None
+        return self.clock[Slot.HOST_PID] == self.host.pid and self.clock[Slot.HOST_WROTE] > 0
 
     def start_host(self) -> None:
         if self.run_dir.joinpath("result.json").exists():
@@ -150,6 +157,7 @@ class Soak:
         self.t0 = time.monotonic()
         self.start_host()
         next_fault = self.sim_s() + self.rng.expovariate(1 / MEAN_GAP_S)
+        kind: str | None = None  # drawn, not yet injected
         while self.sim_s() < 60 * self.args.minutes or len(self.faults) < self.args.min_faults:
             if time.monotonic() - self.t0 > 60 * self.args.wall_minutes:
                 print(f"soak_robot: stopped at the wall-time limit, {self.args.wall_minutes:g} min", flush=True)
@@ -157,8 +165,11 @@ class Soak:
             time.sleep(0.2)
             if not self.host_running() or self.sim_s() < next_fault:
                 continue
-            self.inject(self.rng.choice(KINDS))
-            next_fault = self.sim_s() + self.rng.expovariate(1 / MEAN_GAP_S)
+            kind = kind or self.rng.choice(KINDS)
+            if kind == "second_host" and not self.host_holds_robot():
+                continue  # at the next look
+            self.inject(kind)
+            kind, next_fault = None, self.sim_s() + self.rng.expovariate(1 / MEAN_GAP_S)
         assert self.host is not None
         self.host.send_signal(signal.SIGINT)
         self.host.wait(timeout=600)
@@ -168,6 +179,8 @@ class Soak:
 def check(soak: Soak) -> tuple[list[str], dict]:
     """What failed, and the counts for the table."""
     problems: list[str] = []
+    if not (soak.run_dir / "result.json").exists():
+        return [f"the host never wrote {soak.run_dir / 'result.json'} (see {soak.out / 'hosts.log'})"], {}
     record = json.loads((soak.run_dir / "result.json").read_text())
     trials = record["trials"]
     indices = [t["index"] for t in trials]
