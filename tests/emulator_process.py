@@ -19,7 +19,8 @@ GOAL = 0.4  # m: the tests' course, runs of about 8 s
 @contextlib.contextmanager
 def emulator_process(folder: Path, firmware: str, goal_m: float, speed: float = 1.0) -> Iterator[dict[str, str]]:
     """The emulator with ``--firmware firmware --speed speed``; yields what it printed (serial,
-    camera, floor_map, clock), its HTTP base (``http``) and its stderr's file (``log``)."""
+    camera, floor_map, clock), its HTTP base (``http``) and its stderr's file (``log``). At the
+    end it is sent SIGTERM, and must exit 0 and leave no scratch folder."""
     floor_map = folder / "floor_map.json"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     log = (folder / "emulator.log").open("w")  # a file, not a pipe: a full pipe would block the emulator
@@ -40,8 +41,10 @@ def emulator_process(folder: Path, firmware: str, goal_m: float, speed: float = 
         yield info
     finally:
         proc.terminate()
-        proc.wait(timeout=10)
+        code = proc.wait(timeout=10)
         log.close()
+    # SIGTERM stops it as Ctrl-C does, its scratch folder (the clock's) removed.
+    assert code == 0 and not Path(info["clock"]).parent.exists(), (code, (folder / "emulator.log").read_text())
 
 
 def truth(emulator: dict[str, str]) -> dict:

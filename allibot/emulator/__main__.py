@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -95,11 +97,15 @@ def main(argv: list[str] | None = None) -> None:
     print(f"camera: http://127.0.0.1:{http.server_address[1]}/stream.mjpg", flush=True)
     print(f"floor_map: {args.floor_map.resolve()}", flush=True)
     print(f"clock: {clock_file}", flush=True)
+    # Stopped by SIGTERM (a test's, a service manager's) as by Ctrl-C: the scratch folder goes.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     try:
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         pass
+    finally:
+        scratch.cleanup()
 
 
 if __name__ == "__main__":
