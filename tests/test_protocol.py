@@ -53,6 +53,14 @@ def test_a_host_frame_names_its_session_after_the_seq_and_a_robot_frame_does_not
     assert cobs.decode(ack[:-1])[:5] == bytes([VERSION, Type.ACK, 7, Type.HELLO, 7])
 
 
+def test_a_reply_names_the_request_it_answers_and_no_other_frame_answers_anything():
+    assert Message(Type.ACK, 9, (int(Type.START), 9)).answers() is Type.START
+    assert Message(Type.NACK, 9, (int(Type.HEARTBEAT), 9, 1)).answers() is Type.HEARTBEAT
+    assert Message(Type.VERSION, 9, (VERSION, 3, 12)).answers() is Type.HELLO
+    assert Message(Type.ACK, 9, (0x7F, 9)).answers() is None  # a type of no protocol
+    assert all(sample(kind).answers() is None for kind in Type if kind not in (Type.ACK, Type.NACK, Type.VERSION))
+
+
 def test_gait_parameters_round_trip():
     params = {name: float(i) + 0.5 for i, name in enumerate(GAIT_FIELDS)}
     gait, decoded = gait_params(Decoder().feed(set_gait(7, Gait.ANGUILLIFORM, params).encode())[0])

@@ -162,7 +162,7 @@ class AvrFirmware:
         for _ in range(round(ANSWER_MAX_S / ANSWER_STEP_S)):
             out = self.tick(ANSWER_STEP_S)
             sent += out
-            if any(m.type in (Type.ACK, Type.NACK, Type.VERSION) for m in replies.feed(out)):
+            if any(m.answers() is not None for m in replies.feed(out)):
                 break
         return sent
 

@@ -132,9 +132,8 @@ class EmulatedRobot:
     def send(self, data: bytes) -> None:
         if not data or self.faults.active("drop"):
             return  # the radio link is gone, both ways
-        answers = any(
-            m.type is Type.VERSION or m.type in (Type.ACK, Type.NACK) and m.values[0] != Type.HEARTBEAT
-            for m in self.robot_frames.feed(data)  # the heartbeat's own thread does not wait for its ack
+        answers = any(  # the heartbeat's own thread does not wait for its ack
+            m.answers() not in (None, Type.HEARTBEAT) for m in self.robot_frames.feed(data)
         )
         frame = bytearray(data)
         if self.faults.active("corrupt") and len(frame) > 3:

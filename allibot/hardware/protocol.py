@@ -101,6 +101,18 @@ class Message:
     version: int = VERSION
     session: int = 0  # a host's frame: its host's session (u32); not sent in a robot's
 
+    def answers(self) -> Type | None:
+        """The type of the request this reply answers (an ACK or NACK names it, a VERSION
+        answers HELLO); None for a frame that answers nothing."""
+        if self.type is Type.VERSION:
+            return Type.HELLO
+        if self.type not in (Type.ACK, Type.NACK):
+            return None
+        try:
+            return Type(self.values[0])
+        except ValueError:  # a type this protocol does not know
+            return None
+
     def encode(self) -> bytes:
         head = (self.version, int(self.type), self.seq & 0xFF) + ((self.session,) if from_host(self.type) else ())
         payload = struct.pack(header(self.type), *head)
