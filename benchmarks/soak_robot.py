@@ -6,7 +6,8 @@
 Starts the emulator (``--firmware``, in lock-step, ``--speed 0``) and ``--hogs`` CPU hogs, then
 a robot optimization on it long enough to outlast the soak (Sobol points, so the optimizer's
 cost stays flat). Faults arrive at random instants (``--seed``), each logged with its
-simulated and wall time in ``<out>/faults.jsonl``:
+simulated and wall time in ``<out>/faults.jsonl`` (the robot's ground truth goes to
+``<out>/truth.json`` at the end):
 
 - on the link and the camera, through the emulator's ``/fault``: ``drop`` (the radio gone both
   ways), ``silence`` (nothing reaches the robot), ``corrupt`` and ``truncate`` (the robot's
@@ -199,6 +200,7 @@ def check(soak: Soak) -> tuple[list[str], dict]:
     abandoned = statuses.get("abandoned", 0)
     with urllib.request.urlopen(f"{soak.emulator['http']}/truth", timeout=30) as reply:
         truth = json.loads(reply.read())
+    (soak.out / "truth.json").write_text(json.dumps(truth, indent=1))  # for a failed check's post-mortem
     runs = truth["runs"]
     # Every run the robot made: measured, retried after a fault, or cut short by an interrupt.
     interrupts = sum(f["kind"] in ("ctrl_c", "kill_9") for f in soak.faults) + 1  # + the final Ctrl-C
