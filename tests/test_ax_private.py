@@ -15,8 +15,15 @@ from ax.api.configs import RangeParameterConfig
 from ax.generation_strategy.generation_strategy import GenerationStrategy
 from ax.generators.torch.botorch_modular.acquisition import Acquisition
 
-from allibot.optim.ax_private import TESTED_AX, acquisition_model, acquisition_on, set_acquisition_options
-from allibot.optim.strategy import gp_node, sobol_node
+from allibot.config.schema import Strategy
+from allibot.optim.ax_private import (
+    TESTED_AX,
+    acquisition_model,
+    acquisition_on,
+    draw_on_after,
+    set_acquisition_options,
+)
+from allibot.optim.strategy import build_strategy, gp_node, sobol_node
 
 UPGRADE_HINT = (
     f"Ax {ax.__version__} (the adapter was written against {TESTED_AX}): re-check allibot/optim/ax_private.py"
@@ -65,6 +72,41 @@ def test_every_private_name_the_adapter_uses_exists_on_a_live_acquisition():
     assert seen["restored"] and seen["wrapped"] == "wrapped", UPGRADE_HINT
     # Options set after the node was built reach the acquisition of the next step (EI per second's costs).
     assert seen["options"]["costs"] == [[0.5, 0.5, 4.0]], UPGRADE_HINT
+
+
+@pytest.mark.parametrize("strategy", [Strategy.sobol, Strategy.random])
+def test_a_rebuilt_experiments_generator_draws_on_where_the_first_left_off(strategy):
+    """As a resume rebuilds it: the first point measured, the second interrupted (told Ax as
+    failed) and then measured; the next point drawn is the uninterrupted run's third, not
+    the second again."""
+
+    def client_with_strategy() -> tuple[Client, GenerationStrategy]:
+        client = Client(random_seed=0)
+        client.configure_experiment(
+            parameters=[RangeParameterConfig(name=n, parameter_type="float", bounds=(0.0, 1.0)) for n in "abc"]
+        )
+        client.configure_optimization(objective="f")
+        built = build_strategy(strategy, "ei", 99, 3, seed=0, exploration_ratio=0.5)
+        client.set_generation_strategy(built)
+        return client, built
+
+    def measured(client: Client, index: int, p: dict) -> None:
+        client.complete_trial(trial_index=index, raw_data={"f": (p["a"], 0.01)})
+
+    first, _ = client_with_strategy()
+    uninterrupted = []
+    for _ in range(3):
+        ((index, p),) = first.get_next_trials(max_trials=1).items()
+        measured(first, index, p)
+        uninterrupted.append(p)
+    rebuilt, built = client_with_strategy()
+    measured(rebuilt, rebuilt.attach_trial(parameters=uninterrupted[0]), uninterrupted[0])
+    rebuilt.mark_trial_failed(trial_index=rebuilt.attach_trial(parameters=uninterrupted[1]))
+    measured(rebuilt, rebuilt.attach_trial(parameters=uninterrupted[1]), uninterrupted[1])
+    (node,) = built.nodes_by_name
+    draw_on_after(built, {node: 2}, 3)
+    ((_, p),) = rebuilt.get_next_trials(max_trials=1).items()
+    assert p == uninterrupted[2], UPGRADE_HINT
 
 
 def test_the_models_best_has_seen_the_last_trial(compose):

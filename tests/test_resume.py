@@ -152,13 +152,29 @@ def kills_in_a_gp_trial_and_the_confirmation_of_a_multi_objective_run(folder) ->
     assert (run_dir / "pareto.png").exists()
 
 
-def comparison_strategy_resumes_after_a_kill(tmp_path, optimizer: str) -> None:
+def comparison_strategy_resumes_after_two_kills(tmp_path, optimizer: str) -> None:
+    """Killed in trial 2, then in trial 5: each interrupted point is measured once after its
+    resume, and no point twice (a resume had drawn every interrupted point again)."""
     run_dir = tmp_path / "run"
     out = crash(EVALUATE, 3, "kill", *SHORT, f"optimizer={optimizer}", f"hydra.run.dir={run_dir}", cwd=tmp_path)
     assert out.returncode == -signal.SIGKILL
     record = read_record(run_dir)
     assert running(record)["generator"] == optimizer.capitalize()
-    assert_resumed_to_the_full_budget(tmp_path, run_dir, completed(record), abandoned=1)
+    kept = completed(record)
+    out = crash(EVALUATE, 3, "kill", f"resume={run_dir}", cwd=tmp_path)  # trials 3 and 4, killed in 5
+    assert out.returncode == -signal.SIGKILL
+    assert [t["status"] for t in read_record(run_dir)["trials"]] == [
+        "completed",
+        "abandoned",
+        *["completed"] * 2,
+        "running",
+    ]
+    assert_resumed_to_the_full_budget(tmp_path, run_dir, kept, abandoned=2)
+    trials = read_record(run_dir)["trials"]
+    points = [t["params"] for t in completed(read_record(run_dir))]
+    assert len({tuple(p.items()) for p in points}) == len(points), points
+    for interrupted in (t["params"] for t in trials if t["status"] == "abandoned"):  # its tuned keys only
+        assert sum(interrupted.items() <= p.items() for p in points) == 1, interrupted  # drawn again, once
 
 
 def an_external_kill_seen_in_the_record_during_a_gp_trial(tmp_path):
@@ -209,7 +225,9 @@ SCENARIOS = {
         kills_at_the_baseline_a_seed_point_before_mlflow_closes_and_in_the_summary
     ),
     **{
-        f"kill_in_a_trial[{name}]": functools.partial(comparison_strategy_resumes_after_a_kill, optimizer=name)
+        f"two_kills_in_trials[{name}]": functools.partial(
+            comparison_strategy_resumes_after_two_kills, optimizer=name
+        )
         for name in ("sobol", "random")
     },
     "external_kill_seen_in_the_record": an_external_kill_seen_in_the_record_during_a_gp_trial,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import warnings
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from gpytorch.utils.warnings import NumericalWarning
 from allibot.config.schema import AllibotConfig, NoiseModel, OptimizerConfig, Strategy
 from allibot.core.logs import adopt_library_loggers
 from allibot.optim.ax_private import (
+    draw_on_after,
     fitted_model,
     refit_current_node,
     refit_node,
@@ -256,6 +258,10 @@ class AxLoop:
             else:
                 self.tell(index, point, trial.generator, trial.slope_deg)
             trial.index = index
+        # Each trial not interrupted took one point of its generator's sequence; an interrupted
+        # one's point is drawn again, once.
+        measured = Counter(t.generator for t in record.trials if t.status != TrialStatus.ABANDONED)
+        draw_on_after(self.strategy, measured, len(self.space))
         if record.trials and record.trials[-1].generator in self.strategy.nodes_by_name:
             resume_at_node(self.strategy, record.trials[-1].generator)  # where the interrupted run was
 

@@ -8,10 +8,11 @@ Ax version if an upgrade moves them.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
+from ax.adapter.registry import Generators
 from ax.generation_strategy.generation_strategy import GenerationStrategy
 from ax.generators.torch.botorch_modular.acquisition import Acquisition
 from botorch.acquisition import AcquisitionFunction
@@ -78,6 +79,22 @@ def resume_at_node(strategy: GenerationStrategy, node: str) -> None:
     (killed in the confirmation) then predicted with no model at all, and took the best
     observed point for the model's best."""
     strategy._curr = strategy.nodes_by_name[node]
+
+
+def draw_on_after(strategy: GenerationStrategy, drawn: Mapping[str, int], dims: int) -> None:
+    """Start each quasi-random or random node's generator (Sobol, uniform) after the points it
+    drew before, ``drawn[node]`` of ``dims`` tuned parameters each: where the run that drew
+    them left it.
+
+    Ax keeps a generator's position in the generator runs it made, and an experiment rebuilt
+    from the record's trials (a resume) has none: the generator started again at its first
+    point. Its deduplication then let every resume draw each interrupted point once more,
+    for it forgets a failed trial's point even where a completed trial has the same."""
+    for name, node in strategy.nodes_by_name.items():
+        (spec,) = node.generator_specs
+        if spec.generator_enum in (Generators.SOBOL, Generators.UNIFORM):
+            per_point = dims if spec.generator_enum is Generators.UNIFORM else 1  # it counts numbers, not points
+            spec.generator_kwargs["init_position"] = drawn.get(name, 0) * per_point
 
 
 def refit_node(strategy: GenerationStrategy, node: str) -> Any:
