@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import subprocess
 import sys
@@ -93,19 +94,23 @@ def main(argv: list[str] | None = None) -> None:
     http = ThreadingHTTPServer(("127.0.0.1", args.port), camera.handler())
     for target in (robot.control_loop, http.serve_forever):
         threading.Thread(target=target, daemon=True).start()
-    print(f"serial: {robot.port}", flush=True)
-    print(f"camera: http://127.0.0.1:{http.server_address[1]}/stream.mjpg", flush=True)
-    print(f"floor_map: {args.floor_map.resolve()}", flush=True)
-    print(f"clock: {clock_file}", flush=True)
     # Stopped by SIGTERM (a test's, a service manager's) as by Ctrl-C: the scratch folder goes.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     try:
+        print(f"serial: {robot.port}", flush=True)
+        print(f"camera: http://127.0.0.1:{http.server_address[1]}/stream.mjpg", flush=True)
+        print(f"floor_map: {args.floor_map.resolve()}", flush=True)
+        print(f"clock: {clock_file}", flush=True)
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         pass
     finally:
         scratch.cleanup()
+        sys.stderr.flush()
+        # Out at once: finalizing the interpreter under the running threads (MuJoCo's step, the
+        # camera's) aborted it in their C++ frames ("terminate called without an active exception").
+        os._exit(0)
 
 
 if __name__ == "__main__":
