@@ -170,10 +170,10 @@ def comparison_strategy_resumes_after_two_kills(tmp_path, optimizer: str) -> Non
         "running",
     ]
     assert_resumed_to_the_full_budget(tmp_path, run_dir, kept, abandoned=2)
-    trials = read_record(run_dir)["trials"]
-    points = [t["params"] for t in completed(read_record(run_dir))]
+    record = read_record(run_dir)
+    points = [t["params"] for t in completed(record)]
     assert len({tuple(p.items()) for p in points}) == len(points), points
-    for interrupted in (t["params"] for t in trials if t["status"] == "abandoned"):  # its tuned keys only
+    for interrupted in (t["params"] for t in record["trials"] if t["status"] == "abandoned"):  # tuned keys only
         assert sum(interrupted.items() <= p.items() for p in points) == 1, interrupted  # drawn again, once
 
 
