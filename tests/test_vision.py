@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import http.server
+import threading
+
 import cv2
 import numpy as np
 import pytest
 
+from allibot.vision import camera as camera_module
 from allibot.vision.floor_map import FloorMap
 from allibot.vision.markers import MarkerDetector
 
@@ -112,3 +116,38 @@ def test_the_floor_map_tool_finds_aruco_markers_laid_on_the_floor(tmp_path):
     for u, v in ((100, 100), (600, 450), (250, 380), (520, 120), (320, 60), (40, 300)):
         expected = np.array([(u - 80) / 400, (400 - v) / 400])
         assert np.linalg.norm(loaded.to_floor(np.array([u, v], float)) - expected) < 0.01, (u, v)
+
+
+def test_a_camera_on_a_stream_that_went_quiet_closes_without_waiting_for_its_read_timeout(monkeypatch):
+    """An emulator that stops for its host sends no more frames: closing the camera ends its
+    read at once, where it had waited for the read timeout (5 s at every run's end)."""
+    jpeg = cv2.imencode(".jpg", frame())[1].tobytes()
+    release = threading.Event()
+
+    class OneFrame(http.server.BaseHTTPRequestHandler):
+        def log_message(self, *args) -> None:
+            pass
+
+        def do_GET(self) -> None:  # noqa: N802 - http.server's name
+            self.send_response(200)
+            self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
+            self.end_headers()
+            part = f"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n"
+            self.wfile.write(part.encode() + jpeg + b"\r\n")
+            self.wfile.flush()
+            release.wait(120)  # then nothing more, as a stopped emulator
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), OneFrame)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    monkeypatch.setattr(camera_module, "READ_TIMEOUT_S", 600.0)  # a wait for the timeout never ends in time
+    try:
+        cam = camera_module.Camera(f"http://127.0.0.1:{server.server_address[1]}/stream.mjpg")
+        shot, _ = cam.latest(max_age_s=float("inf"))
+        assert shot.shape == (480, 640, 3)
+        closing = threading.Thread(target=cam.close)
+        closing.start()
+        closing.join(timeout=60)
+        assert not closing.is_alive(), "close() waited for the stream's read timeout"
+    finally:
+        release.set()
+        server.shutdown()

@@ -103,12 +103,10 @@ class Camera:
     def close(self) -> None:
         self._stop.set()
         if self._stream is not None:
+            self._stream.interrupt()  # the thread's read ends now, then the stream is closed
+        self._thread.join(timeout=2.0)
+        if self._stream is not None:
             with contextlib.suppress(OSError):
                 self._stream.close()
-            # A stream that sends nothing more (an emulator stopped for this host) leaves the
-            # thread in its read until the read times out: it is a daemon, and ends then.
-            self._thread.join(timeout=0.2)
-        else:
-            self._thread.join(timeout=2.0)
         if self._capture is not None:
             self._capture.release()

@@ -8,7 +8,10 @@ it happened to arrive.
 
 from __future__ import annotations
 
-import urllib.request
+import contextlib
+import http.client
+import socket
+from urllib.parse import urlsplit
 
 import cv2
 import numpy as np
@@ -22,12 +25,20 @@ class NotMjpeg(OSError):
 
 class MjpegStream:
     """``read()`` returns the next frame and its stamp in seconds (None when the part names
-    none); it raises ``OSError`` when the stream ends or times out (``timeout_s``)."""
+    none); it raises ``OSError`` when the stream ends or times out (``timeout_s``), or once
+    ``interrupt()`` was called."""
 
     def __init__(self, url: str, timeout_s: float) -> None:
-        self._reply = urllib.request.urlopen(url, timeout=timeout_s)
-        if self._reply.headers.get_content_type() != "multipart/x-mixed-replace":
-            self._reply.close()
+        parts = urlsplit(url)
+        kind = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
+        connection = kind(parts.netloc, timeout=timeout_s)
+        connection.connect()
+        # Kept for interrupt(): the connection lets go of it once the reply says it closes.
+        self._socket: socket.socket = connection.sock
+        connection.request("GET", parts.path + (f"?{parts.query}" if parts.query else ""))
+        self._reply = connection.getresponse()
+        if self._reply.status != 200 or self._reply.headers.get_content_type() != "multipart/x-mixed-replace":
+            self.close()
             raise NotMjpeg(f"{url} is not an MJPEG stream")
 
     def read(self) -> tuple[np.ndarray, float | None]:
@@ -55,5 +66,15 @@ class MjpegStream:
             if colon:
                 headers[name.strip().lower()] = value.strip()
 
+    def interrupt(self) -> None:
+        """A read blocked on another thread ends now, with ``OSError``; so does every later read.
+        A stream that sends nothing more (an emulator stopped for this host) would otherwise
+        hold that read, and ``close()``, until its timeout."""
+        with contextlib.suppress(OSError):  # already shut
+            self._socket.shutdown(socket.SHUT_RDWR)
+
     def close(self) -> None:
+        """Closes the stream; ``interrupt()`` it first while another thread may be reading it."""
+        self.interrupt()
         self._reply.close()
+        self._socket.close()
