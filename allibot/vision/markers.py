@@ -47,12 +47,14 @@ class MarkerDetector:
         return cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._kernel)
 
     def largest_blob(self, mask: np.ndarray, min_area: float) -> np.ndarray | None:
-        count, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if count <= 1:
+        # Labelled within the box around every set pixel: the same blobs, in a fraction of the frame.
+        x, y, w, h = cv2.boundingRect(mask)
+        if w == 0:
             return None
+        count, _, stats, centroids = cv2.connectedComponentsWithStats(mask[y : y + h, x : x + w], connectivity=8)
         areas = stats[1:, cv2.CC_STAT_AREA]
         best = int(np.argmax(areas))
-        return centroids[1 + best].astype(float) if areas[best] >= min_area else None
+        return centroids[1 + best] + (x, y) if areas[best] >= min_area else None
 
     def refine(self, frame_bgr: np.ndarray, rough_xy: np.ndarray, ranges: tuple[HsvRange, ...]) -> np.ndarray:
         """Centroid of the colour mask, at full resolution, in a window around a rough position."""
