@@ -83,7 +83,7 @@ def write_record(
 class Loop:
     """This project's generation strategy in an Ax ``Client`` on the 2-D square, the baseline attached first."""
 
-    def __init__(self, prior=None, seed_points: int = 3, seed: int = 0) -> None:
+    def __init__(self, prior=None, seed_points: int = 3, seed: int = 0, transfer: str = "prior_mean") -> None:
         from ax.api.client import Client
         from ax.api.configs import RangeParameterConfig
 
@@ -97,7 +97,7 @@ class Loop:
         )
         self.client.configure_optimization(objective="speed")
         self.strategy = build_strategy(
-            "bo", "ei_plus", seed_points, 2, seed, 0.5, prior=prior, bounds=[(0.0, 1.0), (0.0, 1.0)]
+            "bo", "ei_plus", seed_points, 2, seed, 0.5, prior=prior, bounds=[(0.0, 1.0)] * 2, transfer=transfer
         )
         self.client.set_generation_strategy(self.strategy)
         self.points: list[dict[str, float]] = []
@@ -118,8 +118,7 @@ class Loop:
 
     def weight(self) -> float | None:
         from allibot.optim.ax_private import fitted_model
-        from allibot.optim.prior_gp import prior_weight
-        from allibot.optim.strategy import GP_NODE
+        from allibot.optim.strategy import GP_NODE, prior_weight
 
         model = fitted_model(self.strategy, GP_NODE)
         return None if model is None else prior_weight(model)

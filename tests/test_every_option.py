@@ -18,11 +18,14 @@ from ax.generators.torch.botorch_modular.acquisition import Acquisition as AxAcq
 from gpytorch.likelihoods import FixedNoiseGaussianLikelihood, GaussianLikelihood
 from torch.quasirandom import SobolEngine
 
-from allibot.config.schema import Acquisition, Incumbent, LengthscalePrior, NoiseModel, Strategy
+from allibot.config.schema import Acquisition, Incumbent, LengthscalePrior, NoiseModel, Strategy, Transfer
 from allibot.optim.ax_loop import AxLoop
 from allibot.optim.ax_private import acquisition_model, fitted_model
 from allibot.optim.ei_plus import best_posterior_mean
+from allibot.optim.prior_gp import PriorGP
+from allibot.optim.priors import PriorPoints
 from allibot.optim.strategy import GP_NODE
+from allibot.optim.task_gp import TaskGP
 from allibot.record.results import PointSummary
 
 BASELINE = {"A_K": 20.0, "A_B": 20.0, "T": 4.5}  # the trot's gait.params
@@ -249,6 +252,36 @@ def test_each_strategy_generates_its_points_inside_the_box_in_order(compose, str
     if strategy == Strategy.random:
         assert all(u != pytest.approx(e, abs=1e-3) for u, e in zip(unit, expected, strict=True))
         assert len({tuple(u) for u in unit}) == 3
+
+
+TRANSFER_MODELS = {Transfer.prior_mean: PriorGP, Transfer.mtgp: TaskGP}
+
+
+@pytest.mark.parametrize("transfer", list(Transfer))
+def test_each_transfer_model_carries_the_prior_into_the_gp(compose, transfer):
+    """A prior of the robot's own landscape (64 Sobol points of the bowl, 2 cm/s faster throughout):
+    the first GP trial is chosen by the model ``optimizer.transfer`` names, which gives the prior
+    a weight near 1, and goes near the bowl's centre. Three robot points before it: with two, the
+    multi-task GP's leave-one-out predictions lose to the cold GP's (docs/transfer.md)."""
+    assert set(TRANSFER_MODELS) == set(Transfer)
+    box = compose().gait.search_space
+    x = [
+        [lo + u * (hi - lo) for u, (lo, hi) in zip(unit, box.values(), strict=True)]
+        for unit in sobol_sequence(64, 3, 1)
+    ]
+    prior = PriorPoints((), tuple(map(tuple, x)), tuple(speed(dict(zip(box, p, strict=True))) + 2.0 for p in x))
+    overrides = f"optimizer.transfer={transfer}", "optimizer.prior=synthetic", "optimizer.prior_seed_points=2"
+    loop = AxLoop.of(compose(*overrides), prior)
+    (spec,) = loop.strategy.nodes_by_name[GP_NODE].generator_specs
+    spec.generator_gen_kwargs = CHEAP_ACQUISITION_SEARCH
+    loop.attach_baseline(PointSummary(params=BASELINE, mean_speed_cm_s=speed(BASELINE)))
+    for expected in ("Sobol", "Sobol", "GP"):
+        index, params, generator = loop.next_trial()
+        loop.tell(index, PointSummary(params=params, mean_speed_cm_s=speed(params)), generator)
+        assert generator == expected
+    assert type(fitted_model(loop.strategy, GP_NODE)) is TRANSFER_MODELS[transfer]
+    assert loop.prior_weight() > 0.5
+    assert speed(params) > 5.0, params  # of the bowl's 6 at its centre; its edges are at 2
 
 
 def test_the_five_parameter_preset_draws_its_points_in_its_own_box(compose):

@@ -35,10 +35,14 @@ def evaluations_to_target(loop: Loop, budget: int = 12) -> int:
     return budget + 1
 
 
-def test_a_prior_that_matches_the_robot_finds_its_optimum_in_fewer_evaluations_than_none(tmp_path):
+TRANSFERS = pytest.mark.parametrize("transfer", ["prior_mean", "mtgp"])
+
+
+@TRANSFERS
+def test_a_prior_that_matches_the_robot_finds_its_optimum_in_fewer_evaluations_than_none(tmp_path, transfer):
     prior = load_prior(str(write_record(tmp_path / "sim", prior_points(ROBOT))), "trot", SPACE)
     assert prior is not None and len(prior.y) == 32
-    with_prior = Loop(prior, seed_points=1)
+    with_prior = Loop(prior, seed_points=1, transfer=transfer)
     informed = evaluations_to_target(with_prior)
     cold = evaluations_to_target(Loop(None, seed_points=3))
     assert distance(with_prior.points[1], ROBOT_PEAK) < 0.1  # the first GP trial goes where the prior says
@@ -46,23 +50,27 @@ def test_a_prior_that_matches_the_robot_finds_its_optimum_in_fewer_evaluations_t
     assert cold >= 4 and informed < cold
 
 
-def test_a_misleading_prior_is_set_aside_once_the_robot_contradicts_it(tmp_path):
+@TRANSFERS
+def test_a_misleading_prior_is_set_aside_once_the_robot_contradicts_it(tmp_path, transfer):
     """The prior's peak is a corner where the robot is at its floor speed: once the robot has measured
-    that, the GP gives the prior (almost) no weight and its points keep away from that corner."""
+    that, the GP gives the prior (almost) no weight. With the prior as the mean, its points then keep
+    away from that corner. The multi-task GP's do not: its fourth GP point is 0.12 from that corner."""
     wrong_peak = (0.15, 0.85)
     prior = load_prior(str(write_record(tmp_path / "sim", prior_points(bump(wrong_peak)))), "trot", SPACE)
-    loop = Loop(prior, seed_points=1)
+    loop = Loop(prior, seed_points=1, transfer=transfer)
     loop.attach(BASELINE, ROBOT(BASELINE))
     there = {"a": wrong_peak[0], "b": wrong_peak[1]}
     loop.attach(there, ROBOT(there))  # slow: 2.0 cm/s where the prior expects its best
     later = [loop.step(ROBOT)[0] for _ in range(5)]  # a Sobol point, then the GP
     assert abs(loop.weight()) < 0.3  # from 1 (its prior) to about nothing, or the cold GP chosen (0)
-    assert all(distance(p, wrong_peak) > 0.3 for p in later[1:]), later
+    if transfer == "prior_mean":
+        assert all(distance(p, wrong_peak) > 0.3 for p in later[1:]), later
 
 
-def test_a_misleading_prior_costs_the_cold_start_at_most_two_evaluations(tmp_path):
+@TRANSFERS
+def test_a_misleading_prior_costs_the_cold_start_at_most_two_evaluations(tmp_path, transfer):
     wrong = load_prior(str(write_record(tmp_path / "sim", prior_points(bump((0.15, 0.85))))), "trot", SPACE)
-    misled = evaluations_to_target(Loop(wrong, seed_points=1))
+    misled = evaluations_to_target(Loop(wrong, seed_points=1, transfer=transfer))
     cold = evaluations_to_target(Loop(None, seed_points=3))
     assert misled <= cold + 2, (misled, cold)
 
@@ -115,6 +123,8 @@ def test_a_prior_that_cannot_be_used_is_refused_naming_the_key(tmp_path, kind, e
         ("optimizer.prior=0123456789abcdef0123456789abcdef", "optimizer.prior"),  # an MLflow id not in the store
         ("optimizer.prior=x optimizer.strategy=sobol", "optimizer.prior"),
         ("optimizer.prior=x optimizer.prior_seed_points=-1", "optimizer.prior_seed_points"),
+        ("optimizer.prior=x optimizer.transfer=mtgp optimizer.noise=measured", "optimizer.transfer"),
+        ("optimizer.prior=x optimizer.transfer=both", "optimizer.transfer"),
     ],
 )
 def test_bad_prior_input_is_one_line_before_anything_starts(tmp_path, override, key):

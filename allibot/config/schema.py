@@ -141,6 +141,14 @@ class NoiseModel(StrEnum):
     measured = "measured"
 
 
+class Transfer(StrEnum):
+    """How ``optimizer.prior`` informs the robot's GP (docs/transfer.md): as its mean (the
+    prior's landscape, weighted), or as the second task of one multi-task GP."""
+
+    prior_mean = "prior_mean"
+    mtgp = "mtgp"
+
+
 class Objective(StrEnum):
     """The mean speed (maximized) and the electrical cost of transport (minimized)."""
 
@@ -188,6 +196,7 @@ class OptimizerConfig:
     # K_S with a prior: it says where to look; one Sobol point gives the choice between the
     # prior's GP and a cold one (leave-one-out) a second point to go on.
     prior_seed_points: int = 1
+    transfer: Transfer = Transfer.prior_mean  # the model that carries the prior (docs/transfer.md)
     # What is optimized: [speed] (the thesis), or [speed, cost_of_transport] for the Pareto front
     # of fast and frugal gaits (docs/optimizer.md, "Multi-objective").
     objectives: list[Objective] = field(default_factory=lambda: [Objective.speed])

@@ -10,7 +10,7 @@ from urllib.parse import urlsplit, urlunsplit
 from omegaconf import DictConfig, OmegaConf
 
 from allibot.config.compose import CONF_DIR, compose_config, split_scope
-from allibot.config.schema import Mode, Objective, OptimizerConfig, Strategy
+from allibot.config.schema import Mode, NoiseModel, Objective, OptimizerConfig, Strategy, Transfer
 from allibot.core.errors import ConfigError
 from allibot.gait.base import BODY, HIP, KNEE
 from allibot.gait.checks import check_gait, pattern_class
@@ -241,6 +241,11 @@ def _validate_prior(opt: DictConfig) -> None:
         0 <= opt.prior_seed_points <= opt.max_evaluations,
         f"optimizer.prior_seed_points: {opt.prior_seed_points} must be a whole number from 0 to "
         f"optimizer.max_evaluations ({opt.max_evaluations})",
+    )
+    _require(
+        opt.transfer != Transfer.mtgp or opt.noise == NoiseModel.fitted,
+        "optimizer.transfer: mtgp fits one noise level for the prior's points and the robot's, not "
+        "optimizer.noise=measured; allowed with it: prior_mean",
     )
 
 

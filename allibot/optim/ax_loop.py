@@ -36,10 +36,9 @@ from allibot.optim.objectives import (
     predicted,
 )
 from allibot.optim.pareto import front_of
-from allibot.optim.prior_gp import prior_weight
 from allibot.optim.priors import PriorPoints
 from allibot.optim.settings import acquisition_in_use, seed_points_in_use
-from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy
+from allibot.optim.strategy import GP_NODE, PER_SECOND, build_strategy, prior_weight
 from allibot.record.results import (
     FAILED_SPEED_CM_S,
     ModelBest,
@@ -151,6 +150,7 @@ class AxLoop:
             KernelPriors.of(opt),
             prior=prior,
             bounds=list(space.values()),
+            transfer=opt.transfer,
         )
         self.client.set_generation_strategy(self.strategy)
         self.names = list(space)
@@ -207,10 +207,12 @@ class AxLoop:
         return index, self.tuned(params), self.strategy.current_node_name
 
     def prior_weight(self) -> float | None:
-        """The weight the GP last gave the prior's landscape: 0 when the cold GP was chosen over
-        the prior's (``strategy.gp_node``); None without a prior or before the first GP trial."""
+        """The weight the GP last gave the prior: the fitted w of its landscape
+        (``optimizer.transfer=prior_mean``) or the fitted correlation between the prior's task
+        and the robot's (``mtgp``); 0 when the cold GP was chosen over the prior's
+        (``strategy.gp_node``); None without a prior or before the first GP trial."""
         model = fitted_model(self.strategy, GP_NODE) if self.prior is not None else None
-        return None if model is None else prior_weight(model) or 0.0
+        return None if model is None else prior_weight(model)
 
     def tell(self, index: int, point: PointSummary, generator: str = "", slope_deg: float | None = None) -> None:
         """A measured point, or a failed one: a failed seed point is replaced (Ax ``FAILED``, so

@@ -11,7 +11,7 @@ with the simulator's part known). ``w`` has a Normal(1, 1) prior: with a single 
 point the prior's shape is trusted as it is; when the robot's points contradict it,
 ``w`` falls towards 0. ``strategy.gp_node`` also offers Ax the cold start's GP and keeps
 whichever predicts the robot's points better (leave-one-out).
-Why this model and not a multi-task GP: docs/transfer.md.
+The multi-task GP beside it (``optimizer.transfer=mtgp``): ``allibot.optim.task_gp`` and docs/transfer.md.
 """
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ class PriorGP(SingleTaskGP):
         return {**super().construct_inputs(training_data), **options}
 
 
-def prior_weight(model: Model) -> float | None:
+def landscape_weight(model: Model) -> float | None:
     """The fitted w of a ``PriorGP`` (None for any other model)."""
     mean = getattr(model, "mean_module", None)
     return float(mean.weight.detach()) if isinstance(mean, PriorMean) else None

@@ -20,13 +20,15 @@ from botorch.acquisition import (
 )
 from botorch.acquisition.multi_objective.logei import qLogNoisyExpectedHypervolumeImprovement
 from botorch.models import SingleTaskGP
+from botorch.models.model import Model
 
-from allibot.config.schema import Acquisition, Incumbent, OptimizerConfig, Strategy
+from allibot.config.schema import Acquisition, Incumbent, OptimizerConfig, Strategy, Transfer
 from allibot.optim.ei_plus import ExpectedImprovementPlus
 from allibot.optim.kernel import DEFAULT_PRIORS, KernelPriors, kernel_options
-from allibot.optim.prior_gp import PriorGP
+from allibot.optim.prior_gp import PriorGP, landscape_weight
 from allibot.optim.priors import PriorPoints
 from allibot.optim.settings import MULTI_OBJECTIVE_ACQUISITION
+from allibot.optim.task_gp import TaskGP, task_correlation
 from allibot.record.results import GP_GENERATOR, SOBOL_GENERATOR
 
 ACQUISITION_CLASSES = {
@@ -44,7 +46,8 @@ ACQUISITIONS = tuple(Acquisition)
 assert tuple(ACQUISITION_CLASSES) == ACQUISITIONS  # the names the config accepts, each implemented
 for _acqf in ACQUISITION_CLASSES.values():
     register_acquisition_function(_acqf)
-register_model(PriorGP)  # likewise for the GP with a prior (optimizer.prior)
+register_model(PriorGP)  # likewise for the GPs with a prior (optimizer.prior)
+register_model(TaskGP)
 # Two objectives: the log noisy expected hypervolume improvement (Daulton et al. 2021; Ament et al.
 # 2023), Ax's own choice for a few objectives; EI-plus's rule is defined for one objective only.
 register_acquisition_function(qLogNoisyExpectedHypervolumeImprovement)
@@ -89,11 +92,14 @@ def gp_node(
     priors: KernelPriors = DEFAULT_PRIORS,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
+    transfer: Transfer = OptimizerConfig.transfer,
 ) -> GenerationNode:
     """bayesopt's GP (``allibot.optim.kernel``), one per objective; ``acquisition`` one of ACQUISITIONS,
     or MULTI_OBJECTIVE_ACQUISITION for two objectives. With ``prior`` (and the search space's
-    ``bounds``, [low, high] per parameter) also the GP whose mean is the prior's landscape
-    (``allibot.optim.prior_gp``); Ax keeps, before every trial, the better of the two."""
+    ``bounds``, [low, high] per parameter) also the GP that carries it, by ``transfer``: the
+    GP whose mean is the prior's landscape (``allibot.optim.prior_gp``) or the multi-task GP
+    over the prior's points and the robot's (``allibot.optim.task_gp``); Ax keeps, before
+    every trial, the better of that one and the cold one."""
     options = kernel_options(dims, priors)
     cold = ModelConfig(
         botorch_model_class=SingleTaskGP,
@@ -104,7 +110,7 @@ def gp_node(
     spec = SurrogateSpec(model_configs=[cold])
     if prior is not None:
         informed = ModelConfig(
-            botorch_model_class=PriorGP,
+            botorch_model_class=TaskGP if transfer == Transfer.mtgp else PriorGP,
             # Plain lists: Ax saves the generator's options with the experiment (JSON).
             model_options={
                 "prior_x": [list(x) for x in prior.x],
@@ -113,7 +119,7 @@ def gp_node(
             },
             covar_module_class=ScaleMaternKernel,
             covar_module_options=options,
-            name="matern52+prior",
+            name=f"matern52+{transfer}",
         )
         # Before every GP trial Ax fits both and keeps the one whose leave-one-out predictions
         # of this robot's points are the more likely: a prior they contradict is set aside.
@@ -140,6 +146,12 @@ def gp_node(
     )
 
 
+def prior_weight(model: Model) -> float:
+    """The weight a fitted GP of ``gp_node`` gives the prior: the landscape's w (``PriorGP``),
+    the correlation of the prior's task with the robot's (``TaskGP``), 0 for the cold GP."""
+    return next((w for w in (landscape_weight(model), task_correlation(model)) if w is not None), 0.0)
+
+
 def build_strategy(
     strategy: Strategy,
     acquisition: str,
@@ -151,10 +163,11 @@ def build_strategy(
     priors: KernelPriors = DEFAULT_PRIORS,
     prior: PriorPoints | None = None,
     bounds: list[tuple[float, float]] | None = None,
+    transfer: Transfer = OptimizerConfig.transfer,
 ) -> GenerationStrategy:
     """``strategy``: ``bo`` (Sobol then GP), ``sobol`` or ``random`` (the comparison baselines)."""
     if strategy == Strategy.bo:
-        gp = gp_node(acquisition, dims, exploration_ratio, incumbent, priors, prior, bounds)
+        gp = gp_node(acquisition, dims, exploration_ratio, incumbent, priors, prior, bounds, transfer)
         nodes = [sobol_node(n_seed, seed, then=GP_NODE), gp]
         return GenerationStrategy(name=f"Sobol+GP:{acquisition}", nodes=nodes)
     if strategy == Strategy.sobol:
