@@ -3,7 +3,7 @@
     python benchmarks/bench_transfer.py [--robot 'robot=allibot_lab'] [--tasks thesis3d,gait5d]
         [--arms cold,nominal,calibrated,misleading] [--seeds 10] [--evaluations 15]
         [--prior-evaluations 40] [--calibration-trials 3] [--misleading 'terrain=slip']
-        [--reference-points 128] [--jobs 1]
+        [--reference-points 128] [--transfer prior_mean] [--jobs 1]
 
 The "robot" is a stand-in the model does not share its physics with: ``--robot`` overrides
 on the nominal config (default ``robot=allibot_lab``, conf/robot/allibot_lab.yaml, on MuJoCo;
@@ -21,13 +21,16 @@ optimization of ``--evaluations`` (K_E) per arm, through ``run_optimize`` as the
 - ``misleading``: ``optimizer.prior`` = an optimization of the model on another terrain
   (``--misleading``, default the slippery floor).
 
+``--transfer`` is the model the prior arms carry their prior with (``optimizer.transfer``);
+the cold arm does not depend on it.
 Each prior is one optimization of ``--prior-evaluations`` (default 40, as the README's
 recipe) on its model: a simulation is cheap, and a prior describes only the part of the
 space its runs explored (with 15 on the 5-D task the robot's search was held near the
 prior's lesser optimum: docs/transfer.md). The priors and the calibration are made once per
 task (seed 0) and shared by every seed.
 Each (seed, arm)'s figures are kept in benchmarks/out/transfer_<task>@<robot>.json (with
-``+prior<N>`` before ``.json`` when the priors are not K_E evaluations long) as soon as its
+``+prior<N>`` before ``.json`` when the priors are not K_E evaluations long, and ``+mtgp``
+with ``--transfer mtgp``) as soon as its
 run ends, and the table is over every seed there: ``--first-seed 5 --seeds 5`` adds
 seeds 5-9 to an earlier run's 0-4, and an invocation that was stopped goes on where it
 stopped, the runs already in the file kept (delete the file to start over). ``--jobs 2``
@@ -80,6 +83,7 @@ from bench_peers import (  # noqa: E402
 
 from allibot.config import compose_config  # noqa: E402
 from allibot.config.compose import apply_calibration, typed  # noqa: E402
+from allibot.config.schema import Transfer  # noqa: E402
 from allibot.optim.run import run_optimize  # noqa: E402
 from allibot.record.results import RESULT_FILE, OptimizationResult, TrialStatus, load_result  # noqa: E402
 from allibot.sim2real.calibration import run_calibrate  # noqa: E402
@@ -157,7 +161,7 @@ def robot_run(
 ) -> tuple[OptimizationResult, float]:
     overrides = [*task.overrides, *robot, f"seed={seed}", f"optimizer.max_evaluations={args.evaluations}"]
     if arm != "cold":
-        overrides.append(f"optimizer.prior=[{','.join(priors.dirs[arm])}]")
+        overrides += [f"optimizer.prior=[{','.join(priors.dirs[arm])}]", f"optimizer.transfer={args.transfer}"]
     start = time.perf_counter()
     run_dir = optimize(overrides, f"{arm}-{seed}")
     wall = time.perf_counter() - start
@@ -192,9 +196,11 @@ def results_stem(robot_task: Task) -> str:
 
 
 def results_file(robot_task: Task, args: argparse.Namespace) -> Path:
-    """Per task and stand-in; priors of another length than K_E in a file of their own."""
+    """Per task and stand-in; priors of another length than K_E, or another transfer model
+    than the prior-mean GP, in a file of their own."""
     longer = f"+prior{args.prior_evaluations}" if args.prior_evaluations != args.evaluations else ""
-    return OUT_DIR / f"{results_stem(robot_task)}{longer}.json"
+    model = "" if args.transfer == "prior_mean" else f"+{args.transfer}"
+    return OUT_DIR / f"{results_stem(robot_task)}{longer}{model}.json"
 
 
 def load_runs(path: Path) -> dict[str, dict[str, dict]]:
@@ -353,6 +359,7 @@ def main() -> None:
     parser.add_argument("--calibration-trials", type=int, default=3)
     parser.add_argument("--misleading", default="terrain=slip", help="the misleading prior's overrides")
     parser.add_argument("--reference-points", type=int, default=128)
+    parser.add_argument("--transfer", default="prior_mean", choices=list(Transfer), help="optimizer.transfer")
     parser.add_argument(
         "--jobs", type=int, default=1, help="(seed, arm) runs at once, each in a process of its own"
     )
