@@ -42,8 +42,10 @@ within 95 % of the stand-in's optimum (median and quartiles; a run that never ge
 counts as K_E + 1, shown ``>K_E``), the true value at K_E = 5, 10, 15 as a % of the
 optimum, the prior weight the GP ended with, and the wall time per robot optimization. A
 point's true value is the mean of 3 fresh runs (``bench_peers.SimulatorObjective``); the
-optimum is the best of a dense Sobol sweep on the stand-in (``--reference-points`` × 3
-runs, made after the runs and cached in benchmarks/.cache/) and every true value measured here.
+optimum is the stand-in's own dense search (``bench_peers.optimum``: ``--reference-points``
+Sobol points × 3 runs, Nelder-Mead from the best 3, the finalists rechecked by 20 fresh
+runs), made after the runs and cached by the stand-in's overrides in benchmarks/.cache/.
+It never comes from the arms' results, so an arm that finds more than the others shows it.
 
 How long on the 2-core machine (MuJoCo stand-in): a robot optimization takes 25-50 s,
 so 2 tasks × 4 arms × 10 seeds about 45 min; the priors of 40 evaluations and the
@@ -77,9 +79,10 @@ from bench_peers import (  # noqa: E402
     SimulatorObjective,
     Task,
     median_quartiles,
+    optimum,
     quiet,
-    reference,
 )
+from peers_cache import SearchSettings  # noqa: E402
 
 from allibot.config import compose_config  # noqa: E402
 from allibot.config.compose import apply_calibration, typed  # noqa: E402
@@ -239,27 +242,12 @@ def run_task(task: Task, robot: list[str], args: argparse.Namespace) -> None:
             # After every run: a stop loses at most the runs under way.
             OUT_DIR.mkdir(exist_ok=True)
             path.write_text(json.dumps(saved, indent=1))
-    # The sweep after the runs: it only bounds the optimum in the table (and is cached once made).
-    sweep_best, _ = reference(robot_task, args.reference_points)
+    # The optimum after the runs: it only scales the table (and is cached once made).
+    best, note = optimum(robot_task, SearchSettings(points=args.reference_points))
     runs = {
         arm: [ArmRun(**r) for _, r in sorted(saved[arm].items(), key=lambda kv: int(kv[0]))] for arm in args.arms
     }
-    others = sibling_files(robot_task, path)
-    elsewhere = max((v for other in others for v in true_values(load_runs(other))), default=0.0)
-    print_table(task.name, runs, sweep_best, calibration_spent(args), args.evaluations, path, elsewhere)
-
-
-def sibling_files(robot_task: Task, path: Path) -> list[Path]:
-    """The results files of the same task and stand-in other than ``path`` (priors of other
-    lengths): the stand-in's optimum is the best true value any of them measured."""
-    stem = results_stem(robot_task)
-    return [
-        p for p in [OUT_DIR / f"{stem}.json", *OUT_DIR.glob(f"{stem}+prior*.json")] if p != path and p.exists()
-    ]
-
-
-def true_values(saved: dict[str, dict[str, dict]]) -> list[float]:
-    return [v for arm in saved.values() for run in arm.values() for v in run["values"]]
+    print_table(task.name, runs, best, note, calibration_spent(args), args.evaluations, path)
 
 
 def calibration_spent(args: argparse.Namespace) -> dict[str, int]:
@@ -305,22 +293,16 @@ def job_worker() -> None:
 def print_table(
     name: str,
     runs: dict[str, list[ArmRun]],
-    sweep_best: float,
+    optimum: float,
+    note: str,
     spent: dict[str, int],
     budget: int,
     path: Path,
-    elsewhere: float = 0.0,
 ) -> None:
-    """The table over every seed in ``path`` (this invocation's and earlier ones'); the optimum is
-    the best of the sweep, these runs and ``elsewhere`` (the same stand-in's other files)."""
-    optimum = max([sweep_best, elsewhere, *(v for arm_runs in runs.values() for r in arm_runs for v in r.values)])
+    """The table over every seed in ``path`` (this invocation's and earlier ones'), as % of the
+    stand-in's ``optimum`` (its own dense search, ``note`` says which: never the arms' results)."""
     counts = {arm: len(arm_runs) for arm, arm_runs in runs.items()}
-    print(
-        f"\n{name}: stand-in optimum {optimum:.3f} cm/s (sweep best {sweep_best:.3f}"
-        + (f"; best in its other files {elsewhere:.3f}" if elsewhere else "")
-        + f"); "
-        f"seeds per arm {counts} ({path.name})"
-    )
+    print(f"\n{name}: stand-in optimum {note}; seeds per arm {counts} ({path.name})")
     header = "| arm | evaluations to 95 % (median, q25-q75) | " + " | ".join(
         f"% at {k}" for k in CHECKPOINTS if k <= budget
     )
