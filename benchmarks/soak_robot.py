@@ -70,19 +70,19 @@ class Soak:
         self.unexpected_exits: list[int] = []  # the host ending with no fault to end it
         self.second_hosts: list[tuple[int, str]] = []
         self.env = {**os.environ, "PYTHONPATH": str(ROOT), "ALLIBOT_VIDEO": "0"}
-        self.clock = Slots(emulator["clock"])
+        self.slots = Slots(emulator["clock"])
         self.host: subprocess.Popen | None = None
         self.log = (self.out / "hosts.log").open("a")
 
     def sim_s(self) -> float:
         """The emulator's time, read without attaching to its clock."""
-        return self.clock[Slot.SIM_US] / 1e6
+        return self.slots[Slot.SIM_US] / 1e6
 
     def host_holds_robot(self) -> bool:
         """The host is on the emulator's clock and has written to the robot (its HELLO, which
         binds a free robot to its session, is read before the next tick)."""
         assert self.host is not None
-        return self.clock[Slot.HOST_PID] == self.host.pid and self.clock[Slot.HOST_WROTE] > 0
+        return self.slots[Slot.HOST_PID] == self.host.pid and self.slots[Slot.HOST_WROTE] > 0
 
     def start_host(self) -> None:
         if self.run_dir.joinpath("result.json").exists():
