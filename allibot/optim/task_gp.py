@@ -14,7 +14,7 @@ robot's task only.
 
 Against ``prior_gp`` (the prior as a fixed mean): that carries the prior's landscape, not
 its points, so its fits cost what a cold start's cost; this one carries the prior's points
-in every kernel matrix. docs/transfer.md races the two.
+in every kernel matrix. docs/transfer.md compares the two.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ class TaskGP(MultiTaskGP):
     inputs, posterior and outcome are the robot's. Inputs are normalized by ``bounds``
     (Ax's ``input_transform`` is replaced: it knows nothing of the task column); the
     robot's outcomes are used as Ax gives them, standardized, and ``outcome_transform``
-    is not used. No ``task_feature`` argument: to Ax the
-    search space has no task parameter, and the prior's points are never trials."""
+    is not used. No ``task_feature`` argument: to Ax the search space has no task
+    parameter, and the prior's points are never trials."""
 
     def __init__(
         self,
