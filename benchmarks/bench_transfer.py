@@ -27,7 +27,8 @@ Each prior is one optimization of ``--prior-evaluations`` (default 40, as the RE
 recipe) on its model: a simulation is cheap, and a prior describes only the part of the
 space its runs explored (with 15 on the 5-D task the robot's search was held near the
 prior's lesser optimum: docs/transfer.md). The priors and the calibration are made once per
-task (seed 0) and shared by every seed.
+task (seed 0), shared by every seed, and cached by content (their overrides and the allibot
+package's source) in benchmarks/.cache/transfer/: a rerun of the same checkout makes none.
 Each (seed, arm)'s figures are kept in benchmarks/out/transfer_<task>@<robot>.json (with
 ``+prior<N>`` before ``.json`` when the priors are not K_E evaluations long, and ``+mtgp``
 with ``--transfer mtgp``) as soon as its
@@ -64,7 +65,7 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from multiprocessing.util import Finalize
@@ -72,17 +73,19 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_peers import (  # noqa: E402
+    CACHE_DIR,
     OUT_DIR,
     SCRATCH,
     TASKS,
     Quiet,
     SimulatorObjective,
     Task,
+    allibot_source,
     median_quartiles,
     optimum,
     quiet,
 )
-from peers_cache import SearchSettings  # noqa: E402
+from peers_cache import SearchSettings, digest  # noqa: E402
 
 from allibot.config import compose_config  # noqa: E402
 from allibot.config.compose import apply_calibration, typed  # noqa: E402
@@ -95,6 +98,8 @@ ARMS = ("cold", "nominal", "calibrated", "misleading")
 TARGET = 0.95
 CHECKPOINTS = (5, 10, 15)
 PRIOR_SEED = 0
+PRIOR_CACHE = CACHE_DIR / "transfer"  # priors and calibrations, by content
+DONE, FIT_FILE = ".made", "fit.json"
 
 
 @dataclass
@@ -113,12 +118,30 @@ class Priors:
 
 def optimize(overrides: list[str], name: str, calibration: str | None = None) -> Path:
     run_dir = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=SCRATCH))
+    optimize_into(run_dir, overrides, calibration)
+    return run_dir
+
+
+def optimize_into(run_dir: Path, overrides: list[str], calibration: str | None = None) -> None:
     cfg = compose_config([*overrides, f"tracking.uri=sqlite:///{SCRATCH / 'mlflow.db'}"])
     if calibration is not None:
         cfg.calibration = calibration
         apply_calibration(cfg)
     run_optimize(typed(cfg), run_dir, progress=Quiet())
-    return run_dir
+
+
+def cached(name: str, key: list, make: Callable[[Path], None]) -> Path:
+    """The folder ``make`` fills, made once per ``key`` and this checkout's allibot source
+    (benchmarks/.cache/transfer/): a rerun pays only for what changed."""
+    path = PRIOR_CACHE / f"{name}-{digest([key, allibot_source()])[:16]}"
+    if not (path / DONE).exists():
+        scratch = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=SCRATCH))
+        make(scratch)
+        (scratch / DONE).touch()  # last: a stopped invocation leaves no folder that looks made
+        shutil.rmtree(path, ignore_errors=True)
+        PRIOR_CACHE.mkdir(parents=True, exist_ok=True)
+        shutil.move(scratch, path)
+    return path
 
 
 def make_priors(task: Task, robot: list[str], args: argparse.Namespace) -> Priors:
@@ -126,29 +149,29 @@ def make_priors(task: Task, robot: list[str], args: argparse.Namespace) -> Prior
     priors = Priors()
     start = time.perf_counter()
     if "nominal" in args.arms:
-        priors.dirs["nominal"] = [str(optimize(base, "nominal"))]
+        priors.dirs["nominal"] = [str(cached("nominal", base, lambda d: optimize_into(d, base)))]
     if "misleading" in args.arms:
-        priors.dirs["misleading"] = [str(optimize([*base, *args.misleading], "misleading"))]
+        misled = [*base, *args.misleading]
+        priors.dirs["misleading"] = [str(cached("misleading", misled, lambda d: optimize_into(d, misled)))]
     if "calibrated" in args.arms:
         trials = args.calibration_trials
-        first = optimize(
-            [*task.overrides, *robot, f"seed={PRIOR_SEED}", f"optimizer.max_evaluations={trials}"], "first"
-        )
-        cal_dir = Path(tempfile.mkdtemp(prefix="calibrate-", dir=SCRATCH))
-        cfg = compose_config(
-            [
-                *task.overrides,
-                "mode=calibrate",
-                f"calibrate.data={first}",
-                f"seed={PRIOR_SEED}",
-                f"tracking.uri=sqlite:///{SCRATCH / 'mlflow.db'}",
-            ]
-        )
-        fitted = run_calibrate(typed(cfg), cal_dir, progress=Quiet())
+        robot_trials = [*task.overrides, *robot, f"seed={PRIOR_SEED}", f"optimizer.max_evaluations={trials}"]
+        first = cached("first", robot_trials, lambda d: optimize_into(d, robot_trials))
+        calibrate = [*task.overrides, "mode=calibrate", f"calibrate.data={first}", f"seed={PRIOR_SEED}"]
+        cal_dir = cached("calibration", [robot_trials, calibrate], lambda d: calibrate_into(d, calibrate))
+        fitted = json.loads((cal_dir / FIT_FILE).read_text())
         print(f"  calibrated on {trials} robot trials + baseline: " + describe_fit(fitted))
-        priors.dirs["calibrated"] = [str(optimize(base, "calibrated", str(cal_dir / "calibrated.yaml")))]
-    print(f"  priors made in {time.perf_counter() - start:.0f} s")
+        model = str(cal_dir / "calibrated.yaml")
+        prior = cached("calibrated", [base, model, fitted], lambda d: optimize_into(d, base, model))
+        priors.dirs["calibrated"] = [str(prior)]
+    print(f"  priors ready in {time.perf_counter() - start:.0f} s")
     return priors
+
+
+def calibrate_into(run_dir: Path, overrides: list[str]) -> None:
+    cfg = compose_config([*overrides, f"tracking.uri=sqlite:///{SCRATCH / 'mlflow.db'}"])
+    fitted = run_calibrate(typed(cfg), run_dir, progress=Quiet())
+    (run_dir / FIT_FILE).write_text(json.dumps(fitted, default=str))
 
 
 def describe_fit(fitted: dict) -> str:
