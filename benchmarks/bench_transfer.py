@@ -280,7 +280,7 @@ def calibration_spent(args: argparse.Namespace) -> dict[str, int]:
 
 def run_arm(task: Task, robot: list[str], priors: Priors, seed: int, arm: str, args: argparse.Namespace) -> ArmRun:
     """One robot optimization, scored by the stand-in's true values (3 fresh runs per best point)."""
-    truth = SimulatorObjective(stand_in(task, robot).overrides, seed, confirm=3)
+    truth = SimulatorObjective(stand_in(task, robot).overrides, seed, confirm=3, runs=3)  # runs: unused here
     try:
         result, wall = robot_run(task, robot, arm, priors, seed, args)
         values = best_observed_values(result, truth, list(task.bounds()))
