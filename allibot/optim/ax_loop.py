@@ -68,6 +68,9 @@ def quiet_ax() -> None:
     # thresholds, as documented, and says so on every fit; its MOO utilities copy a tensor it warns about.
     warnings.filterwarnings("ignore", message="Encountered a `MultiObjective` without objective thresholds")
     warnings.filterwarnings("ignore", category=UserWarning, module=r"ax\.generators\.torch\.botorch_moo_utils")
+    # The multi-task GP's task kernel indexes with a sparse tensor, and torch warns once per
+    # process that it does not check it (optimizer.transfer=mtgp).
+    warnings.filterwarnings("ignore", message="Sparse invariant checks are implicitly disabled")
     # A point without a cost of transport is told with its speed alone, as documented (``tell``):
     # Ax's client warns of the missing metric on every such point, and again on every resume's replay.
     logging.getLogger("ax.api.client").addFilter(not_a_partial_data_notice)
