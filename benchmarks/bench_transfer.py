@@ -50,8 +50,10 @@ It never comes from the arms' results, so an arm that finds more than the others
 
 How long on the 2-core machine (MuJoCo stand-in): a robot optimization takes 25-50 s,
 so 2 tasks × 4 arms × 10 seeds about 45 min; the priors of 40 evaluations and the
-calibration (about 6 min a task alone, 25 min beside other benchmarks) and the sweeps
-(128 × 3 runs, about 3 min a task, once) add about 20 min.
+calibration (about 6 min a task alone; 33 min for the 5-D task beside a test suite) add
+about 20 min the first time, the optimum's dense search (at most 1269 runs on 5-D) once per
+stand-in. With ``--transfer mtgp`` a robot optimization takes far longer: its first race
+ran about 2.7 min per GP trial beside a test suite and was stopped (docs/transfer.md).
 """
 
 from __future__ import annotations
