@@ -244,8 +244,8 @@ def _validate_prior(opt: DictConfig) -> None:
     )
     _require(
         opt.transfer != Transfer.mtgp or opt.noise == NoiseModel.fitted,
-        "optimizer.transfer: mtgp fits one noise level for the prior's points and the robot's, not "
-        "optimizer.noise=measured; allowed with it: prior_mean",
+        "optimizer.transfer: mtgp fits each source's noise level, not optimizer.noise=measured; "
+        "allowed with it: prior_mean",
     )
 
 
