@@ -7,10 +7,11 @@ clock file (``allibot.core.clock``). The simulated time starts when a host first
 one on that clock (``backend.clock``), or the first byte on the pty from one that is not.
 With a host on the clock the emulator runs in lock-step with it (the clock module says
 how), at most ``speed`` times the wall clock (0: as fast as the host goes); with none it
-keeps the wall clock. The camera draws a frame wherever the emulator stops for its host,
-and 30 times a simulated second when it runs free. Faults cut or corrupt the link, on
-the simulated clock; the ground truth records where every run started and ended, when
-it truly reached the goal (or how close it came) and its true speed.
+keeps the wall clock. Either way the camera draws 30 frames a simulated second, each at
+the tick that passes its frame time and stamped with that tick's time. Faults cut or
+corrupt the link, on the simulated clock; the ground truth records where every run
+started and ended, when it truly reached the goal (or how close it came) and its true
+speed.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ if TYPE_CHECKING:
 
 CONTROL_DT_US = 20_000  # simulated time is counted in whole µs: the same ticks give the same times
 CONTROL_DT = CONTROL_DT_US / 1e6
-FREE_FRAME_US = 1_000_000 // 30  # the camera's frame period when no host is on the clock
+FRAME_US = 1_000_000 // 30  # the camera's frame period, on the simulated clock
 ALIVE_CHECK_S = 0.05  # wall s between two looks at whether the host's process is still there
 
 FAULTS = ("occlude", "stall", "silence", "corrupt", "truncate", "drop")
@@ -284,8 +285,7 @@ class EmulatedRobot:
         return self.sim_us > host.limit_us or self._reply_end > host.rx
 
     def stop(self, host: HostView) -> None:
-        """A frame of now (unless the camera is stalled), then the stop for this report."""
-        self.draw()
+        """The stop for this report (after the tick's frame, if it drew one)."""
         self.clock.hold(host.report)
 
     def draw(self) -> None:
@@ -311,6 +311,8 @@ class EmulatedRobot:
         self.track_run()
         self.sim_us += CONTROL_DT_US
         self.clock.publish(self.sim_us)
+        if self.sim_us % FRAME_US < CONTROL_DT_US:
+            self.draw()
 
     def control_loop(self) -> None:
         """Forever: the host's bytes in, then a tick, a stop for the host, or a wait."""
@@ -332,8 +334,6 @@ class EmulatedRobot:
                 else:
                     self.tick()
                     step = "tick"
-                    if host is None and self.sim_us % FREE_FRAME_US < CONTROL_DT_US:
-                        self.draw()  # running free: the camera's own frame rate
             if step == "wait":
                 time.sleep(POLL_S)
                 pace = time.monotonic()  # no catching up on the wall clock after a wait
