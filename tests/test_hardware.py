@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 import tty
+import urllib.request
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -34,7 +35,17 @@ from allibot.emulator.firmware import MirrorFirmware
 from allibot.emulator.robot import CONTROL_DT, EmulatedRobot
 from allibot.hardware.protocol import VERSION, Decoder, Message, Nack, Type
 from allibot.robot.geometry import build_geometry
-from tests.allibot_cli import ROOT, allibot, mlflow_runs, python, read_record, start, succeed, with_ctrl_c
+from tests.allibot_cli import (
+    ROOT,
+    allibot,
+    mlflow_runs,
+    python,
+    read_record,
+    start,
+    succeed,
+    wait_for_record,
+    with_ctrl_c,
+)
 from tests.emulator_process import GOAL, backend_overrides, emulator_process, fault_in_next_run, robot_args, truth
 
 FLOCK_IGNORED = Path(__file__).with_name("flock_ignored.py")
@@ -239,6 +250,31 @@ def test_the_robot_refuses_a_second_host_that_ignores_the_lock_and_the_first_com
     record = read_record(tmp_path / "first" / "run")
     points = [record["baseline"], *record["trials"]]
     assert len(points) == 3 and all(p["status"] == "completed" and p["speeds_cm_s"][0] > 0 for p in points), record
+
+
+def test_a_trial_whose_host_is_killed_after_a_failed_run_keeps_that_run_in_the_record(emulator, tmp_path):
+    """A run that failed is saved as it ends: a kill -9 during the retries loses it not, and the
+    resumed record's abandoned trial still says what the robot ran."""
+    optimization = ("optimizer.max_evaluations=1", "optimizer.seed_points=1", "optimizer.repeats=1")
+    run_dir = tmp_path / "run"
+    with host_in_background(
+        tmp_path, *robot_args(emulator, tmp_path, *optimization, "optimizer.confirm_repeats=0")
+    ) as host:
+        wait_for_record(run_dir, host, lambda r: r["trials"])
+        # The red marker hidden from now for longer than a run's start waits for both markers: the
+        # run under way fails (its start, or the run once the marker is lost for a second).
+        urllib.request.urlopen(f"{emulator['http']}/fault?kind=occlude&seconds=6", timeout=30).read()
+        seen = wait_for_record(run_dir, host, lambda r: r["trials"][0]["retried_reasons"])["trials"][0]
+        host.kill()
+        host.communicate(timeout=60)
+    assert seen["status"] == "running", seen
+    kept = read_record(run_dir)["trials"][0]["retried_reasons"]
+    assert kept[: len(seen["retried_reasons"])] == seen["retried_reasons"]
+    assert all(r.startswith("failed: ") and "marker" in r for r in kept), kept
+    succeed(f"resume={run_dir}", cwd=tmp_path)
+    abandoned, replacement = read_record(run_dir)["trials"]
+    assert abandoned["status"] == "abandoned" and abandoned["retried_reasons"] == kept
+    assert replacement["status"] == "completed" and replacement["index"] == abandoned["index"] + 1
 
 
 def test_a_killed_host_lets_the_robot_go_after_the_watchdog_time(emulator, tmp_path):

@@ -48,6 +48,11 @@ class EpisodeResult:
     def reached_goal(self) -> bool:
         return self.status == EpisodeStatus.REACHED
 
+    @property
+    def outcome(self) -> str:
+        """``"<status>: <reason>"``, as the record lists a run that ended with a reason."""
+        return f"{self.status}: {self.reason}"
+
 
 @dataclass(frozen=True)
 class Task:

@@ -75,7 +75,7 @@ class PointResult:
 
     @property
     def reason(self) -> str:
-        return "; ".join(sorted({f"{e.status}: {e.reason}" for e in self.episodes if e.reason}))
+        return "; ".join(sorted({e.outcome for e in self.episodes if e.reason}))
 
     def summary(self) -> PointSummary:
         """What the record keeps of this point."""
@@ -90,7 +90,7 @@ class PointResult:
             travel_times_s=self.travel_times_s,
             episode_statuses=[e.status for e in self.episodes],
             reason=self.reason,
-            retried_reasons=[f"{e.status}: {e.reason}" for e in self.retried],
+            retried_reasons=[e.outcome for e in self.retried],
             seconds=self.seconds,
             robot_mass_kg=self.robot_mass_kg,
             displacements_m=[e.displacement_m for e in self.episodes],

@@ -50,8 +50,12 @@ class Measurer:
     def params_with(self, tuned: dict[str, float]) -> dict[str, float]:
         return self.experiment.params_with(tuned)
 
-    def measure(self, point: Point) -> PointResult:
+    def measure(self, point: Point, on_episode: Callable[[EpisodeResult], None] | None = None) -> PointResult:
+        """``on_episode``: called with each run as it ends, retried ones included, before the listeners."""
+
         def episode_done(k: int, episode: EpisodeResult) -> None:
+            if on_episode is not None:
+                on_episode(episode)
             self.listeners.episode_finished(EpisodeFinished(point, k, episode.speed_cm_s, episode.reason))
 
         with self.interrupts.interruptible():

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from allibot.record.results import (
     FINISHED,
@@ -26,6 +26,9 @@ from allibot.record.results import (
     load_result,
     save_result,
 )
+
+if TYPE_CHECKING:
+    from allibot.env.episode import EpisodeResult
 
 CONTEXT_KEY = "slope_deg"  # the slope, compared as one more coordinate with a context
 SAME_POINT = 1e-3  # two points closer than this fraction of every tuned range (and the slope's) are one gait
@@ -130,6 +133,14 @@ class RunRecord:
             if all(abs(here[n] - there[n]) <= SAME_POINT * (high - low) for n, (low, high) in ranges.items()):
                 return index
         return None
+
+    def ran(self, entry: Trial | Confirmation, episode: EpisodeResult) -> None:
+        """A run of the running ``entry`` ended: a failed one is added to its ``retried_reasons``
+        and saved, so that a trial abandoned later (even by a kill) still says what the robot ran.
+        ``finish`` then replaces the lot with the point's summary."""
+        if episode.speed_cm_s is None:
+            entry.measurement.retried_reasons.append(episode.outcome)
+            self.save()
 
     def finish(self, entry: Trial | Confirmation, point: PointSummary) -> None:
         """A trial's or confirmation's measurement: the one place a summary is copied into an entry."""

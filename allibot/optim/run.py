@@ -167,7 +167,9 @@ class Optimization:
         self.doing = Doing(Stage.MEASURING, point, entry if isinstance(entry, Trial) else None)
         self.listeners.point_started(PointStarted(point, entry, self.result))
         self.record.save()
-        return self.measurer.measure(point)
+        if entry is None:
+            return self.measurer.measure(point)
+        return self.measurer.measure(point, functools.partial(self.record.ran, entry))
 
     def _finished(self, point: Point, entry: Entry, measured: PointResult) -> None:
         self.doing = Doing(Stage.MEASURING, point)  # in the record: a stop leaves it as measured
