@@ -17,6 +17,7 @@ from omegaconf import DictConfig
 
 from allibot.config.compose import CONF_DIR, apply_calibration, read_calibration, typed, why_not_applied
 from allibot.config.help import app_help, wants_help
+from allibot.config.hydra_private import read_the_mode_from_the_command_line
 from allibot.config.preflight import is_multirun, preflight
 from allibot.config.schema import AllibotConfig, Mode, register_configs
 from allibot.config.validate import validate, warnings_for
@@ -92,6 +93,7 @@ def dispatch(cfg: AllibotConfig, run_dir: Path) -> float | None:
 
 def main() -> None:
     register_configs()
+    read_the_mode_from_the_command_line()  # the config is composed once for the run, not twice
     if wants_help(sys.argv[1:]) and (page := app_help(sys.argv[1:])) is not None:
         print(page)
         exit_now(0)

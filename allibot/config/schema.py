@@ -10,6 +10,7 @@ water's in ``allibot.physics.water``.
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -341,7 +342,10 @@ def base_config() -> Any:
     return node
 
 
+@functools.cache
 def register_configs() -> None:
+    """The schemas into Hydra's ConfigStore, and the resolvers: once a process, since the store
+    and the resolvers are the process's own (each store converts a dataclass again)."""
     register_resolvers()
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=base_config())
