@@ -2,7 +2,9 @@
 
     python benchmarks/bench_hardware_suite.py --before DIR [--rounds 1] [--tests tests/test_hardware.py]
 
-Runs ``python -m pytest <tests>`` (its default options: both workers) from this checkout and
+Runs ``python -m pytest <tests>`` (its default options: both workers; ``--tests`` is split as a
+shell splits it, so ``--tests "tests/test_hardware.py -k 'not killed_after'"`` leaves out the
+tests the other checkout does not have) from this checkout and
 from ``--before`` (for example ``git worktree add /tmp/before 01ca981``), alternating them
 ``--rounds`` times so that a change in the machine's load falls on both, and prints each
 run's wall time, its pass count and the ratio before/this of the fastest rounds. A round
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import shlex
 import subprocess
 import sys
 import time
@@ -25,7 +28,7 @@ def suite(source: Path, tests: str) -> tuple[float | None, str]:
     """Wall s of ``pytest tests`` run from ``source`` (None if a test failed), and pytest's summary."""
     start = time.perf_counter()
     out = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", tests],
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *shlex.split(tests)],
         cwd=source,
         env=allibot_env(source),
         capture_output=True,
