@@ -41,7 +41,9 @@ run's beside the other.
 Printed per task and arm: robot evaluations until the best observed point's true value is
 within 95 % of the stand-in's optimum (median and quartiles; a run that never gets there
 counts as K_E + 1, shown ``>K_E``), the true value at K_E = 5, 10, 15 as a % of the
-optimum, the prior weight the GP ended with, and the wall time per robot optimization. A
+optimum, the true value of what the run recommends and confirms at K_E (the model's best,
+as the run reports it: ``allibot.optim.run.recommended_point``), the prior weight the GP
+ended with, and the wall time per robot optimization. A
 point's true value is the mean of 3 fresh runs (``bench_peers.SimulatorObjective``); the
 optimum is the stand-in's own dense search (``bench_peers.optimum``: ``--reference-points``
 Sobol points × 3 runs, Nelder-Mead from the best 3, the finalists rechecked by 20 fresh
@@ -92,7 +94,7 @@ from peers_cache import SearchSettings, digest  # noqa: E402
 from allibot.config import compose_config  # noqa: E402
 from allibot.config.compose import apply_calibration, typed  # noqa: E402
 from allibot.config.schema import Transfer  # noqa: E402
-from allibot.optim.run import run_optimize  # noqa: E402
+from allibot.optim.run import recommended_point, run_optimize  # noqa: E402
 from allibot.record.results import RESULT_FILE, OptimizationResult, TrialStatus, load_result  # noqa: E402
 from allibot.sim2real.calibration import run_calibrate  # noqa: E402
 
@@ -109,6 +111,9 @@ class ArmRun:
     values: list[float]  # true value of the best observed point after each robot evaluation (k = 1..K_E)
     weight: float | None  # the prior weight the GP ended with
     wall_s: float
+    # The true value of what the run recommends and confirms at K_E (``recommended_point``);
+    # None in results saved before it was scored.
+    recommended: float | None = None
 
 
 @dataclass
@@ -198,16 +203,22 @@ def robot_run(
     return result, wall
 
 
-def best_observed_values(result: OptimizationResult, truth: SimulatorObjective, names: list[str]) -> list[float]:
+class TrueValues:
+    """``truth``'s true value of a point's tuned ``names``, each point measured once."""
+
+    def __init__(self, truth: SimulatorObjective, names: list[str]) -> None:
+        self.truth, self.names = truth, names
+        self._known: dict[tuple, float] = {}
+
+    def __call__(self, params: dict[str, float]) -> float:
+        key = tuple(round(params[n], 6) for n in self.names)
+        if key not in self._known:
+            self._known[key] = self.truth.true_value({n: params[n] for n in self.names})
+        return self._known[key]
+
+
+def best_observed_values(result: OptimizationResult, true_value: TrueValues) -> list[float]:
     """The true value of the best observed point (baseline included) after each trial."""
-    cache: dict[tuple, float] = {}
-
-    def true_value(params: dict[str, float]) -> float:
-        key = tuple(round(params[n], 6) for n in names)
-        if key not in cache:
-            cache[key] = truth.true_value({n: params[n] for n in names})
-        return cache[key]
-
     baseline = result.baseline.measurement
     best_params, best_mean = baseline.params, baseline.mean_speed_cm_s or 0.0
     values = []
@@ -285,10 +296,13 @@ def run_arm(task: Task, robot: list[str], priors: Priors, seed: int, arm: str, a
     truth = SimulatorObjective(stand_in(task, robot).overrides, seed, confirm=3, runs=3)  # runs: unused here
     try:
         result, wall = robot_run(task, robot, arm, priors, seed, args)
-        values = best_observed_values(result, truth, list(task.bounds()))
+        true_value = TrueValues(truth, list(task.bounds()))
+        values = best_observed_values(result, true_value)
+        recommended = recommended_point(result)
+        recommendation = true_value(recommended[1]) if recommended is not None else None
     finally:
         truth.close()
-    return ArmRun(values, result.prior.weight if result.prior else None, wall)
+    return ArmRun(values, result.prior.weight if result.prior else None, wall, recommendation)
 
 
 def arm_results(
@@ -328,8 +342,10 @@ def print_table(
     stand-in's ``optimum`` (its own dense search, ``note`` says which: never the arms' results)."""
     counts = {arm: len(arm_runs) for arm, arm_runs in runs.items()}
     print(f"\n{name}: stand-in optimum {note}; seeds per arm {counts} ({path.name})")
-    header = "| arm | evaluations to 95 % (median, q25-q75) | " + " | ".join(
-        f"% at {k}" for k in CHECKPOINTS if k <= budget
+    header = (
+        "| arm | evaluations to 95 % (median, q25-q75) | "
+        + " | ".join(f"% at {k}" for k in CHECKPOINTS if k <= budget)
+        + f" | recommended at {budget} (%)"
     )
     print(header + " | prior weight (median) | wall per run |")
     print("|---" * header.count("|") + "|---|---|")
@@ -347,6 +363,14 @@ def print_table(
             if k <= budget:
                 m, lo, hi = median_quartiles([100 * r.values[k - 1] / optimum for r in arm_runs])
                 cells.append(f"{m:.1f} ({lo:.1f}-{hi:.1f})")
+        recommended = [100 * r.recommended / optimum for r in arm_runs if r.recommended is not None]
+        if recommended:
+            m, lo, hi = median_quartiles(recommended)
+            missing = len(arm_runs) - len(recommended)
+            unscored = f", {missing} runs unscored" if missing else ""
+            cells.append(f"{m:.1f} ({lo:.1f}-{hi:.1f}{unscored})")
+        else:
+            cells.append("-")
         weights = [r.weight for r in arm_runs if r.weight is not None]
         cells.append(f"{statistics.median(weights):.2f}" if weights else "-")
         cells.append(f"{statistics.median(r.wall_s for r in arm_runs):.0f} s")
