@@ -342,13 +342,16 @@ def print_table(
     stand-in's ``optimum`` (its own dense search, ``note`` says which: never the arms' results)."""
     counts = {arm: len(arm_runs) for arm, arm_runs in runs.items()}
     print(f"\n{name}: stand-in optimum {note}; seeds per arm {counts} ({path.name})")
-    header = (
-        "| arm | evaluations to 95 % (median, q25-q75) | "
-        + " | ".join(f"% at {k}" for k in CHECKPOINTS if k <= budget)
-        + f" | recommended at {budget} (%)"
-    )
-    print(header + " | prior weight (median) | wall per run |")
-    print("|---" * header.count("|") + "|---|---|")
+    columns = [
+        "arm",
+        "evaluations to 95 % (median, q25-q75)",
+        *(f"% at {k}" for k in CHECKPOINTS if k <= budget),
+        f"recommended at {budget} (%)",
+        "prior weight (median)",
+        "wall per run",
+    ]
+    print("| " + " | ".join(columns) + " |")
+    print("|---" * len(columns) + "|")
     for arm, arm_runs in runs.items():
         paid = spent.get(arm, 0)
         counts = []
