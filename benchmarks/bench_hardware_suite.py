@@ -4,7 +4,9 @@
 
 Runs ``python -m pytest <tests>`` (its default options: both workers; ``--tests`` is split as a
 shell splits it, so ``--tests "tests/test_hardware.py -k 'not killed_after'"`` leaves out the
-tests the other checkout does not have) from this checkout and
+tests the other checkout does not have; ``--tests "tests/test_hardware.py --dist loadfile"`` runs
+each checkout's module on one worker, where this checkout's default splits it by emulator over
+both, tests/xdist_scopes.py) from this checkout and
 from ``--before`` (for example ``git worktree add /tmp/before 01ca981``), alternating them
 ``--rounds`` times so that a change in the machine's load falls on both, and prints each
 run's wall time, its pass count and the ratio before/this of the fastest rounds. A round
