@@ -1,7 +1,7 @@
 """Peers race: this project's Bayesian optimization against other BO libraries, same objectives, same budget.
 
     pip install -e .[bench]            # the peers: Optuna, scikit-optimize, bayesian-optimization, SMAC3
-    python benchmarks/bench_peers.py [--tasks thesis3d,gait5d,hartmann3] [--methods ei_plus,optuna_gp,...]
+    python benchmarks/bench_peers.py [--tasks thesis3d,gait5d,hartmann6] [--methods ei_plus,optuna_gp,...]
         [--acquisitions nei,ucb] [--set optimizer.seed_points=5 ...] [--seeds 10] [--evaluations 15]
         [--confirm 3] [--baseline-in-budget] [--runs-per-evaluation N]
         [--reference-points 256] [--reference-local 50] [--reference-recheck 20]
@@ -12,16 +12,17 @@ Ax, the best observation for most peers), as a percentage of the task's fixed op
 simulator tasks an evaluation is the mean speed of ``--runs-per-evaluation`` runs through
 ``Experiment.evaluate_point`` (a run that fails counts 0; default the config's
 ``optimizer.repeats``, 3, for this project and the peers alike), and the true value is the
-mean of ``--confirm`` fresh runs at the recommended point. On ``hartmann3`` (noisy
-Hartmann-3, sigma 0.1) an evaluation is one noisy draw whatever ``--runs-per-evaluation``
-says, the true value is the noise-free function and the optimum its known 3.86278.
+mean of ``--confirm`` fresh runs at the recommended point. On ``hartmann3`` and
+``hartmann6`` (noisy Hartmann-3 and Hartmann-6, sigma 0.1) an evaluation is one noisy draw
+whatever ``--runs-per-evaluation`` says, the true value is the noise-free function and the
+optimum its known maximum (3.86278, 3.32237).
 
 Two protocols, one per invocation; the table says which it printed:
 
 - default (issue 32's race): this project's methods evaluate the hand-tuned baseline
   (``gait.params``) first, outside K_E, as ``run_optimize`` does (K_E + 1 evaluations); the
   peers start from nothing and spend K_E. The project's curve and "distinct" leave the baseline
-  out. On hartmann3 no method has a baseline under this protocol.
+  out. On the Hartmann tasks no method has a baseline under this protocol.
 - ``--baseline-in-budget`` (a user with a robot, issue 29): the baseline is evaluation 1 of K_E
   for every method. This project's run gets ``optimizer.max_evaluations`` = K_E - 1 (its
   trials after the baseline; its Sobol node still draws K_S points, the baseline counting as
@@ -30,7 +31,7 @@ Two protocols, one per invocation; the table says which it printed:
   initial-design config moved to the front, Ax ``attach_baseline``, Sobol and random
   evaluate it first), then its ``INIT_POINTS`` initial points and its model. The baseline is
   the gait's ``params`` at the tuned names (gait5d: A_K 20, A_B 20, T 4.5, body_phase
-  -0.0833, phase_lag 0); on hartmann3, which has none, the box's centre. Every method's
+  -0.0833, phase_lag 0); on a Hartmann task, which has none, the box's centre. Every method's
   baseline evaluation uses the same runs (point index 0, the project's baseline's).
   With ``--runs-per-evaluation 1`` this is issue 29's protocol.
 
@@ -67,9 +68,9 @@ to allibot re-runs this project's methods only, and the peers' results are reuse
 Tasks: ``thesis3d`` (the default config: trot, rough floor 0 deg, A_K, A_B, T), ``gait5d``
 (``experiment=gait5d``: body_phase and phase_lag too), ``gait5d_slip`` (the same on the
 slippery floor), ``gait5d_pybullet`` (the same on PyBullet, the noisier engine), ``swim``
-(``terrain=water gait=anguilliform``: A_B and T), ``hartmann3``.
+(``terrain=water gait=anguilliform``: A_B and T), ``hartmann3``, ``hartmann6``.
 Methods: ``ei_plus`` (this project's default, ``run_optimize`` end to end with its confirmation
-off, the race measures its own; on hartmann3 its generation strategy through the Ax Client;
+off, the race measures its own; on a Hartmann task its generation strategy through the Ax Client;
 ``--set optimizer=matlab`` races the thesis's settings exactly) and
 any other acquisition of this project given with ``--acquisitions`` (``--set`` overrides this
 project's config for all of them, e.g. ``optimizer.seed_points=5``: a variant to race);
@@ -163,7 +164,6 @@ SCRATCH = Path(tempfile.mkdtemp(prefix="bench_peers-"))  # run dirs and the MLfl
 atexit.register(shutil.rmtree, SCRATCH, ignore_errors=True)
 
 INIT_POINTS = 3  # the model-based peers' initial design, this project's K_S
-HARTMANN_MAX = 3.86278  # at (0.114614, 0.555649, 0.852547)
 HARTMANN_NOISE = 0.1
 CONFIRM_POINT = 10_000  # point index of the confirmation runs: 10_000 + seed
 RUN_FORMAT = 2  # a saved run's layout and meaning; bump it to re-run everything
@@ -231,30 +231,68 @@ class SimulatorObjective:
         self.experiment.close()
 
 
-_HARTMANN_ALPHA = np.array([1.0, 1.2, 3.0, 3.2])
-_HARTMANN_A = np.array([[3.0, 10, 30], [0.1, 10, 35], [3.0, 10, 30], [0.1, 10, 35]])
-_HARTMANN_P = 1e-4 * np.array([[3689, 1170, 2673], [4699, 4387, 7470], [1091, 8732, 5547], [381, 5743, 8828]])
+@dataclass(frozen=True)
+class Hartmann:
+    """A Hartmann function on the unit box of ``x1`` .. ``xd``, negated to be maximised:
+    sum_i alpha_i exp(-sum_j A_ij (x_j - P_ij)^2), whose largest value is ``maximum``."""
+
+    a: tuple[tuple[float, ...], ...]
+    p: tuple[tuple[float, ...], ...]
+    maximum: float
+    alpha: tuple[float, ...] = (1.0, 1.2, 3.0, 3.2)
+
+    @property
+    def names(self) -> list[str]:
+        return [f"x{j}" for j in range(1, len(self.a[0]) + 1)]
+
+    def __call__(self, point: Point) -> float:
+        x = np.array([point[n] for n in self.names])
+        exponents = np.sum(np.array(self.a) * (x - np.array(self.p)) ** 2, axis=1)
+        return float(np.array(self.alpha) @ np.exp(-exponents))
 
 
-def hartmann3(point: Point) -> float:
-    """The Hartmann-3 function, negated to be maximised: 3.86278 at its maximum."""
-    x = np.array([point["x1"], point["x2"], point["x3"]])
-    return float(_HARTMANN_ALPHA @ np.exp(-np.sum(_HARTMANN_A * (x - _HARTMANN_P) ** 2, axis=1)))
+HARTMANN3 = Hartmann(  # largest at (0.114614, 0.555649, 0.852547)
+    a=((3.0, 10, 30), (0.1, 10, 35), (3.0, 10, 30), (0.1, 10, 35)),
+    p=tuple(
+        tuple(v * 1e-4 for v in row)
+        for row in ((3689, 1170, 2673), (4699, 4387, 7470), (1091, 8732, 5547), (381, 5743, 8828))
+    ),
+    maximum=3.86278,
+)
+HARTMANN6 = Hartmann(  # largest at (0.20169, 0.150011, 0.476874, 0.275332, 0.311652, 0.6573)
+    a=(
+        (10, 3, 17, 3.5, 1.7, 8),
+        (0.05, 10, 17, 0.1, 8, 14),
+        (3, 3.5, 1.7, 10, 17, 8),
+        (17, 8, 0.05, 10, 0.1, 14),
+    ),
+    p=tuple(
+        tuple(v * 1e-4 for v in row)
+        for row in (
+            (1312, 1696, 5569, 124, 8283, 5886),
+            (2329, 4135, 8307, 3736, 1004, 9991),
+            (2348, 1451, 3522, 2883, 3047, 6650),
+            (4047, 8828, 8732, 5743, 1091, 381),
+        )
+    ),
+    maximum=3.32237,
+)
 
 
 class HartmannObjective:
     overrides = None
     repeats = 1  # one noisy draw per evaluation
 
-    def __init__(self, seed: int) -> None:
+    def __init__(self, function: Hartmann, seed: int) -> None:
+        self.function = function
         self.rng = np.random.default_rng(seed)
         self.seconds = 0.0
 
     def __call__(self, point: Point) -> float:
-        return hartmann3(point) + float(self.rng.normal(0.0, HARTMANN_NOISE))
+        return self.function(point) + float(self.rng.normal(0.0, HARTMANN_NOISE))
 
     def true_value(self, point: Point) -> float:
-        return hartmann3(point)
+        return self.function(point)
 
     def close(self) -> None:
         pass
@@ -268,43 +306,44 @@ def scaled(unit: np.ndarray, bounds: Bounds) -> list[Point]:
 @dataclass(frozen=True)
 class Task:
     name: str
-    overrides: list[str] | None  # None: the synthetic Hartmann-3
+    overrides: list[str] | None  # None: the synthetic ``function``
+    function: Hartmann | None = None
 
     @property
     def simulated(self) -> bool:
         return self.overrides is not None
 
     def bounds(self) -> Bounds:
-        if self.overrides is None:
-            return {f"x{i}": (0.0, 1.0) for i in (1, 2, 3)}
+        if self.function is not None:
+            return {n: (0.0, 1.0) for n in self.function.names}
         space = load_config(self.overrides).gait.search_space
         return {name: (float(lo), float(hi)) for name, (lo, hi) in space.items()}
 
     def baseline(self) -> Point:
-        """The hand-tuned gait at the tuned names (``gait.params``); hartmann3's: the box's centre."""
+        """The hand-tuned gait at the tuned names (``gait.params``); a Hartmann task's: the box's centre."""
         if self.overrides is None:
             return {n: 0.5 for n in self.bounds()}
         params = load_config(self.overrides).gait.params
         return {n: float(params[n]) for n in self.bounds()}
 
     def runs(self, asked: int | None) -> int:
-        """Runs per evaluation: ``asked``, else the config's ``optimizer.repeats``; hartmann3's one draw."""
+        """Runs per evaluation: ``asked``, else the config's ``optimizer.repeats``; a Hartmann task's one draw."""
         if self.overrides is None:
             return 1
         return asked if asked is not None else load_config(self.overrides).optimizer.repeats
 
     def objective(self, seed: int, confirm: int, runs: int, first: int) -> Objective:
-        if self.overrides is None:
-            return HartmannObjective(seed)
+        if self.function is not None:
+            return HartmannObjective(self.function, seed)
         return SimulatorObjective(self.overrides, seed, confirm, runs, first)
 
     @functools.cached_property
     def key(self) -> str:
         """The objective's key (``peers_cache.objective_key``): config and fingerprint."""
         dims = len(self.bounds())
-        if self.overrides is None:
-            values = [hartmann3(p) for u in probe_points(dims) for p in scaled(u, self.bounds())]
-            return digest({"task": "hartmann3", "noise": HARTMANN_NOISE, "fingerprint": values})
+        if self.function is not None:
+            values = [self.function(p) for u in probe_points(dims) for p in scaled(u, self.bounds())]
+            return digest({"task": self.name, "noise": HARTMANN_NOISE, "fingerprint": values})
         config = OmegaConf.to_container(OmegaConf.structured(load_config(self.overrides)), resolve=True)
         probe = SimulatorObjective(self.overrides, seed=0, confirm=1, runs=1)
         try:
@@ -323,7 +362,8 @@ TASKS = {
     "gait5d_slip": Task("gait5d_slip", ["experiment=gait5d", "terrain=slip"]),
     "gait5d_pybullet": Task("gait5d_pybullet", ["experiment=gait5d", "backend=pybullet"]),
     "swim": Task("swim", ["terrain=water", "gait=anguilliform"]),
-    "hartmann3": Task("hartmann3", None),
+    "hartmann3": Task("hartmann3", None, HARTMANN3),
+    "hartmann6": Task("hartmann6", None, HARTMANN6),
 }
 
 
@@ -397,7 +437,7 @@ def project(
     acquisition: str = "ei_plus",
     settings: tuple[str, ...] = (),
 ) -> Run:
-    """This project's optimizer: ``run_optimize`` as the CLI runs it; on hartmann3 its strategy in an Ax Client.
+    """This project's optimizer: ``run_optimize`` as the CLI runs it; on a Hartmann task, its strategy in Ax.
 
     ``baseline`` given: the baseline is evaluation 1 of ``budget`` (``optimizer.max_evaluations``
     is ``budget`` - 1); None: it is measured first, outside the budget, as the CLI does.
@@ -778,9 +818,9 @@ def search_settings(args: argparse.Namespace) -> SearchSettings:
 
 
 def optimum(task: Task, settings: SearchSettings) -> tuple[float, str]:
-    """The task's fixed optimum and a line saying what it is (hartmann3: its known maximum)."""
-    if not task.simulated:
-        return HARTMANN_MAX, f"known maximum {HARTMANN_MAX}"
+    """The task's fixed optimum and a line saying what it is (a Hartmann task: its known maximum)."""
+    if task.function is not None:
+        return task.function.maximum, f"known maximum {task.function.maximum}"
     bounds = task.bounds()
     path = CACHE_DIR / f"optimum_{task.name}_{task.key[:12]}_{digest(asdict(settings))[:8]}.json"
     state = read_json(path)

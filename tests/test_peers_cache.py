@@ -150,14 +150,14 @@ def test_the_race_saves_a_run_and_reads_it_back_with_the_baseline_first(tmp_path
 
     noise, points = np.random.default_rng(4), np.random.default_rng(4).random((4, 3))
     centre = {"x1": 0.5, "x2": 0.5, "x3": 0.5}
-    expected = [(centre, bench.hartmann3(centre) + noise.normal(0.0, 0.1))]
+    expected = [(centre, bench.HARTMANN3(centre) + noise.normal(0.0, 0.1))]
     for u in points:
         point = dict(zip(("x1", "x2", "x3"), map(float, u), strict=True))
-        expected.append((point, bench.hartmann3(point) + noise.normal(0.0, 0.1)))
+        expected.append((point, bench.HARTMANN3(point) + noise.normal(0.0, 0.1)))
     assert [o.point for o in outcome.observed] == [point for point, _ in expected]
     assert [o.value for o in outcome.observed] == pytest.approx([value for _, value in expected], abs=1e-12)
     best = max(expected, key=lambda e: e[1])[0]
-    assert outcome.recommended == best and outcome.true_value == bench.hartmann3(best)
+    assert outcome.recommended == best and outcome.true_value == bench.HARTMANN3(best)
     assert outcome.suggestions == 4 and not outcome.cached
 
     (saved,) = tmp_path.glob("hartmann3/random-seed4-*.json")
@@ -166,3 +166,19 @@ def test_the_race_saves_a_run_and_reads_it_back_with_the_baseline_first(tmp_path
     outside = bench.race(task, method, bench.RaceProtocol(False, None), budget=5, seed=4, confirm=3)
     assert not outside.cached and outside.observed[0].point != centre  # another protocol, another run
     assert len(list(tmp_path.glob("hartmann3/*.json"))) == 2 and saved.exists()
+
+
+@pytest.mark.parametrize("dims", [3, 6])
+def test_the_hartmann_tasks_are_botorchs_hartmann_functions_negated(dims):
+    """Checked against BoTorch's own Hartmann (a minimisation, so negated) at random points and its optimiser."""
+    import torch
+    from botorch.test_functions.synthetic import Hartmann
+
+    bench = load_bench()
+    task, reference = bench.TASKS[f"hartmann{dims}"], Hartmann(dim=dims)
+    units = np.vstack([np.random.default_rng(0).random((20, dims)), np.array(reference._optimizers)])
+    ours = [task.function(point) for point in bench.scaled(units, task.bounds())]
+    theirs = -reference.evaluate_true(torch.tensor(units)).numpy()
+    assert ours == pytest.approx(theirs.tolist(), rel=1e-6)  # its constants are float32
+    assert task.function.maximum == pytest.approx(-reference.optimal_value, abs=1e-5)
+    assert task.baseline() == dict.fromkeys(task.function.names, 0.5)
