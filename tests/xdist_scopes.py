@@ -34,7 +34,7 @@ class ParameterScopeScheduling(LoadScopeScheduling):
         return work_unit(nodeid)
 
 
-@pytest.hookimpl(tryfirst=True)
+@pytest.hookimpl(tryfirst=True, optionalhook=True)  # optional: a run with -p no:xdist has no such hook
 def pytest_xdist_make_scheduler(config: pytest.Config, log):
     """``ParameterScopeScheduling`` for ``--dist loadscope``; xdist's own for any other mode."""
     return ParameterScopeScheduling(config, log) if config.getvalue("dist") == "loadscope" else None
