@@ -306,12 +306,12 @@ def scaled(unit: np.ndarray, bounds: Bounds) -> list[Point]:
 @dataclass(frozen=True)
 class Task:
     name: str
-    overrides: list[str] | None  # None: the synthetic ``function``
-    function: Hartmann | None = None
+    overrides: list[str] = field(default_factory=list)  # a simulator task's config overrides
+    function: Hartmann | None = None  # a synthetic task's function, instead of the simulator
 
     @property
     def simulated(self) -> bool:
-        return self.overrides is not None
+        return self.function is None
 
     def bounds(self) -> Bounds:
         if self.function is not None:
@@ -321,14 +321,14 @@ class Task:
 
     def baseline(self) -> Point:
         """The hand-tuned gait at the tuned names (``gait.params``); a Hartmann task's: the box's centre."""
-        if self.overrides is None:
+        if not self.simulated:
             return {n: 0.5 for n in self.bounds()}
         params = load_config(self.overrides).gait.params
         return {n: float(params[n]) for n in self.bounds()}
 
     def runs(self, asked: int | None) -> int:
         """Runs per evaluation: ``asked``, else the config's ``optimizer.repeats``; a Hartmann task's one draw."""
-        if self.overrides is None:
+        if not self.simulated:
             return 1
         return asked if asked is not None else load_config(self.overrides).optimizer.repeats
 
@@ -362,8 +362,8 @@ TASKS = {
     "gait5d_slip": Task("gait5d_slip", ["experiment=gait5d", "terrain=slip"]),
     "gait5d_pybullet": Task("gait5d_pybullet", ["experiment=gait5d", "backend=pybullet"]),
     "swim": Task("swim", ["terrain=water", "gait=anguilliform"]),
-    "hartmann3": Task("hartmann3", None, HARTMANN3),
-    "hartmann6": Task("hartmann6", None, HARTMANN6),
+    "hartmann3": Task("hartmann3", function=HARTMANN3),
+    "hartmann6": Task("hartmann6", function=HARTMANN6),
 }
 
 
@@ -775,7 +775,7 @@ def run_key(
         "runs_per_evaluation": task.runs(protocol.runs),
     }
     if method.project:  # this project's resolved optimizer config, --set included
-        config = load_config([*(task.overrides or []), *method.settings])
+        config = load_config([*task.overrides, *method.settings])
         key["optimizer"] = digest(OmegaConf.to_container(OmegaConf.structured(config.optimizer), resolve=True))
     return key
 
@@ -827,7 +827,7 @@ def optimum(task: Task, settings: SearchSettings) -> tuple[float, str]:
     if not isinstance(state, dict) or state.get("settings") != asdict(settings) or "optimum" not in state:
         print(f"{task.name}: searching its optimum, at most {settings.runs(len(bounds))} runs ({path.name})")
         start = time.perf_counter()
-        searcher = SimulatorObjective(task.overrides or [], seed=0, confirm=1, runs=1)
+        searcher = SimulatorObjective(task.overrides, seed=0, confirm=1, runs=1)
         try:
             state = dense_search(
                 lambda u, runs, index: searcher.speed(scaled(u, bounds)[0], runs, index),
